@@ -24,16 +24,47 @@ def test_seed001_example_exactly():
     assert s.gain_db == 5.0
 
 
+# Expected splits worked out by hand from the stage rule (time first at the gain reached so far,
+# then gain at that stage's time), with 10^(5/20) = 1.778279 and 10^(10/20) = 3.162278.
+SEED001_SPLITS = [
+    (5.0, 10.0, 0.0),  # below e_min = 10 us at 0 dB: clamped
+    (3000.0, 3000.0, 0.0),  # stage 1, time ramp at 0 dB
+    (5000.0, 5000.0, 0.0),  # stage 1's time reached
+    (7000.0, 5000.0, 2.922561),  # stage 1, gain ramp: 20·log10(7000 / 5000)
+    (12000.0, 6748.096, 5.0),  # stage 2, time ramp at 5 dB: 12000 / 1.778279
+    (20000.0, 10000.0, 6.020600),  # stage 2, gain ramp: 20·log10(20000 / 10000)
+    (40000.0, 12649.11, 10.0),  # stage 3, time ramp at 10 dB: 40000 / 3.162278
+    (100000.0, 20000.0, 13.979400),  # stage 3, gain ramp: 20·log10(100000 / 20000)
+    (200000.0, 20000.0, 20.0),  # e_max = 20000 us · 10^(20/20)
+    (1e6, 20000.0, 20.0),  # above e_max: clamped
+]
+
+
+@pytest.mark.parametrize(("value_us", "exposure_us", "gain_db"), SEED001_SPLITS)
+def test_seed001_plan_splits_hand_computed(value_us, exposure_us, gain_db):
+    s = SEED001_PLAN.split(value_us)
+    assert s.exposure_us == pytest.approx(exposure_us, rel=1e-6)
+    assert s.gain_db == pytest.approx(gain_db, abs=1e-6)
+
+
+# The default plan: one stage (6000 us, 17 dB), exposure time first, then gain; e_min = 20 us.
+DEFAULT_SPLITS = [
+    (5.0, 20.0, 0.0),  # below e_min: clamped
+    (3000.0, 3000.0, 0.0),
+    (6000.0, 6000.0, 0.0),
+    (12000.0, 6000.0, 6.020600),  # 20·log10(12000 / 6000)
+    (30000.0, 6000.0, 13.979400),  # 20·log10(30000 / 6000)
+    (1e9, 6000.0, 17.0),  # above e_max = 6000 us · 10^(17/20): clamped
+]
+
+
 def test_default_plan_is_exposure_then_gain_with_seed000_caps():
     plan = ExposurePlan()
     assert plan.limits.exposure_max_us == 6000 and plan.limits.gain_max_db == 17
-    assert plan.split(3000) == plan.split(3000)
-    s = plan.split(3000)
-    assert (s.exposure_us, s.gain_db) == (3000, 0)
-    s = plan.split(12000)
-    assert s.exposure_us == 6000 and s.gain_db == pytest.approx(20 * math.log10(2))
-    top = plan.split(1e9)
-    assert (top.exposure_us, top.gain_db) == (6000, 17)
+    for value_us, exposure_us, gain_db in DEFAULT_SPLITS:
+        s = plan.split(value_us)
+        assert s.exposure_us == pytest.approx(exposure_us, rel=1e-6), value_us
+        assert s.gain_db == pytest.approx(gain_db, abs=1e-6), value_us
 
 
 def test_bad_plans_rejected():
