@@ -1,13 +1,19 @@
-"""Image synthesis S(I0, e0, e1) (seed 001, Eq. 4): LUT path against the per-pixel reference."""
+"""Image synthesis S(I0, e0, e1) (seed 001, Eq. 4).
+
+Both synthesis paths (the LUT and ``synthesize_reference``) go through ``_map_levels``, so they are
+checked here against Eq. 4 written out independently in :func:`_eq4_levels`.
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controllers.crf import ResponseCurve, make_monotone
+from controllers.crf import N_LEVELS, ResponseCurve, make_monotone
 from controllers.synthesis import synthesis_luts, synthesize, synthesize_reference
 
 
@@ -18,6 +24,31 @@ def _film_like_curve(seed: int, channels: tuple[str, ...]) -> ResponseCurve:
         steps = rng.uniform(0.005, 0.08, 256)
         rows.append(make_monotone(np.cumsum(steps) - steps.sum() / 2, 24, 245))
     return ResponseCurve(np.stack(rows), channels)
+
+
+def _eq4_levels(image: np.ndarray, curve: ResponseCurve, e0: float, e1: float) -> np.ndarray:
+    """Seed 001, Eq. 4 per pixel in float, before rounding: max(0, min(255, G⁻¹(G(I0) − ln e0 +
+    ln e1))), with G the curve's table and G⁻¹ its piecewise-linear inverse, written plainly
+    (bracketing table entries, linear interpolation between them) without the module's code."""
+    planes = image[:, :, None] if image.ndim == 2 else image
+    out = np.empty(planes.shape, dtype=np.float64)
+    for c in range(planes.shape[2]):
+        table = curve.log_g[c if curve.n_channels > 1 else 0]
+        g = table[planes[:, :, c].astype(np.intp)] - math.log(e0) + math.log(e1)
+        # the table entry k at or below g (k in 0..254), then interpolate towards k + 1
+        k = np.clip(np.searchsorted(table, g, side="right") - 1, 0, N_LEVELS - 2)
+        level = k + (g - table[k]) / (table[k + 1] - table[k])
+        out[:, :, c] = np.minimum(np.maximum(level, 0.0), 255.0)
+    return out[:, :, 0] if image.ndim == 2 else out
+
+
+def _assert_nearest_level(synthesised: np.ndarray, levels: np.ndarray) -> None:
+    """Each output is the level nearest the float Eq. 4 value: |out − value| ≤ 0.5 (plus float
+    rounding at an exact half, where either neighbour is the nearest)."""
+    assert synthesised.dtype == np.uint8 and synthesised.shape == levels.shape
+    error = np.abs(synthesised.astype(np.float64) - levels)
+    worst = np.unravel_index(np.argmax(error), error.shape)
+    assert error[worst] <= 0.5 + 1e-9, (worst, synthesised[worst], levels[worst])
 
 
 CURVES = [ResponseCurve.gamma(2.2), ResponseCurve.gamma(1.8, channels=("b", "g", "r")),
@@ -31,17 +62,18 @@ CURVES = [ResponseCurve.gamma(2.2), ResponseCurve.gamma(1.8, channels=("b", "g",
     log2_ratio=st.floats(-6.0, 6.0, allow_nan=False),
     e0=st.floats(10.0, 10_000.0),
 )
-def test_lut_path_equals_reference(curve_index: int, seed: int, log2_ratio: float,
-                                   e0: float) -> None:
+def test_both_paths_are_eq4(curve_index: int, seed: int, log2_ratio: float, e0: float) -> None:
     curve = CURVES[curve_index]
     rng = np.random.default_rng(seed)
     shape = (37, 53) if curve.n_channels == 1 else (37, 53, 3)
     image = rng.integers(0, 256, shape, dtype=np.uint8)
     e1 = e0 * 2.0**log2_ratio
+    expected = _eq4_levels(image, curve, e0, e1)
     fast = synthesize(image, curve, e0, [e1])[0]
-    ref = synthesize_reference(image, curve, e0, e1)
-    assert fast.dtype == np.uint8 and fast.shape == image.shape
-    np.testing.assert_array_equal(fast, ref)
+    _assert_nearest_level(fast, expected)
+    _assert_nearest_level(synthesize_reference(image, curve, e0, e1), expected)
+    # and the two paths agree bit for bit, as the module promises
+    np.testing.assert_array_equal(fast, synthesize_reference(image, curve, e0, e1))
 
 
 def test_lut_is_eq4_on_every_level() -> None:
@@ -72,10 +104,11 @@ def test_batch_shapes() -> None:
     out = synthesize(image, curve, 1.0, [2.0, 4.0, 8.0])
     assert out.shape == (3, 4, 5, 3)
     for k, e1 in enumerate([2.0, 4.0, 8.0]):
-        np.testing.assert_array_equal(out[k], synthesize_reference(image, curve, 1.0, e1))
+        _assert_nearest_level(out[k], _eq4_levels(image, curve, 1.0, e1))
     # a single-channel curve applies to every channel
     grey = synthesize(image, curve.luma(), 1.0, [2.0])[0]
     assert np.all(grey == grey[0, 0, 0])
+    _assert_nearest_level(grey, _eq4_levels(image, curve.luma(), 1.0, 2.0))
 
 
 def test_bad_input_raises() -> None:
