@@ -1,4 +1,4 @@
-"""Timed scene events: light switches, passing lamps, an opening coming into view.
+"""Timed scene events: light switches, passing lamps, an opening coming into view, pans.
 
 A :class:`Timeline` answers "what is the scene's state at t?" as a :class:`SceneState`:
 ``ambient_factor`` multiplies the scene's own (ambient) irradiance (product of every light switch
@@ -45,7 +45,26 @@ class OpeningAhead(BaseModel):
     irradiance_lx: float = Field(2000.0, gt=0.0)
 
 
-Event = Annotated[LightSwitch | PassingLamp | OpeningAhead, Field(discriminator="kind")]
+class Pan(BaseModel):
+    """From ``at_s`` for ``duration_s`` the view moves at a constant rate by ``dx``, ``dy``
+    (fractions of the image's width and height; +x right, +y down), then stays there. Used by
+    the emulated camera (hardware/emulated), which moves its crop windows; other scenes ignore it.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["pan"] = "pan"
+    at_s: float = Field(ge=0.0)
+    duration_s: float = Field(1.0, gt=0.0)
+    dx: float = Field(0.0, ge=-1.0, le=1.0)
+    dy: float = Field(0.0, ge=-1.0, le=1.0)
+
+    def offset_at(self, t_s: float) -> tuple[float, float]:
+        """(dx, dy) moved so far at ``t_s``."""
+        done = min(max((t_s - self.at_s) / self.duration_s, 0.0), 1.0)
+        return self.dx * done, self.dy * done
+
+
+Event = Annotated[LightSwitch | PassingLamp | OpeningAhead | Pan, Field(discriminator="kind")]
 
 
 @dataclass(frozen=True)
@@ -74,7 +93,7 @@ class Timeline:
             if isinstance(ev, PassingLamp):
                 extra += ev.peak_lx * math.exp(-0.5 * ((t_s - ev.at_s) / ev.width_s) ** 2)
                 continue
-            if ev.at_s > t_s:
+            if ev.at_s > t_s or isinstance(ev, Pan):  # a pan moves the view, not the light
                 continue
             if isinstance(ev, LightSwitch):
                 factor *= ev.factor
