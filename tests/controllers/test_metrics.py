@@ -163,11 +163,21 @@ def test_quality_is_sum_of_normalised_terms() -> None:
 
 @pytest.mark.skipif(not MEMORIAL.is_dir(), reason=f"real data folder {MEMORIAL} is absent")
 def test_quality_prefers_well_exposed_real_frame() -> None:
-    def load(name: str) -> np.ndarray:
-        return cv2.imread(str(MEMORIAL / name), cv2.IMREAD_GRAYSCALE)[32:-24, 6:-6]
+    """Eq. 6 falls with every stop of under-exposure of a real scene.
 
-    good, dark = quality(load("memorial0063.png")), quality(load("memorial0072.png"))
-    assert 1.2 < good < 1.9  # seed 000, Table I: ~1.55 when converged
+    No absolute value is checked: GRADIENT_NORMALISER was chosen on these very frames to give
+    seed 000's Table I value (1.55), so checking that number here could not fail. Neither check
+    below depends on the normaliser: both terms fall frame by frame, so their sum does for any
+    positive normaliser, and dark/good lies between the two terms' own ratios (0.09 and 0.29).
+    """
+    def load(index: int) -> np.ndarray:
+        path = MEMORIAL / f"memorial{index:04d}.png"
+        return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)[32:-24, 6:-6]
+
+    # 0062 (mean level 155) down to 0072 (mean 17, near the film's floor), one stop apart
+    scores = [quality(load(index)) for index in range(62, 73)]
+    assert np.all(np.diff(scores) < 0), scores
+    good, dark = scores[1], scores[-1]  # memorial0063 and memorial0072
     assert dark < 0.5 * good
 
 
