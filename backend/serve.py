@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import logging
+import socket
 import sys
 from pathlib import Path
 
 from pydantic import ValidationError
 
+from backend.instance_lock import InstanceLock, InstanceLocked
 from backend.rig import RigConfig, RigFileError, default_rig, load_rig
 from backend.settings import Settings
+from backend.storage.errors import DatabaseUnavailable
 
 log = logging.getLogger("lightwell")
 
@@ -26,11 +29,6 @@ def load_settings(**overrides: object) -> Settings:
 
 def run_server(host: str | None = None, port: int | None = None,
                rig_file: str | None = None) -> int:
-    import uvicorn
-
-    from backend.api.app import create_app
-    from backend.service import Service
-
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     settings = load_settings(host=host, port=port, rig=Path(rig_file) if rig_file else None)
     if not settings.loopback and settings.api_token is None:
@@ -42,7 +40,30 @@ def run_server(host: str | None = None, port: int | None = None,
     except RigFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    service = Service(settings, rig)
+    try:
+        lock = InstanceLock(settings.data_dir)
+    except InstanceLocked as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        sock = bind_port(settings.host, settings.port)
+    except OSError as exc:
+        print(f"error: LIGHTWELL_PORT: cannot listen on {settings.host}:{settings.port}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        lock.release()
+        return 2
+    import uvicorn  # the heavy imports once the folder and the port are known to be ours
+
+    from backend.api.app import create_app
+    from backend.service import Service
+
+    try:
+        service = Service(settings, rig)
+    except DatabaseUnavailable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sock.close()
+        lock.release()
+        return 2
     app = create_app(service)
     if settings.dashboard:
         from backend.api.dashboard_mount import attach_dashboard
@@ -54,8 +75,26 @@ def run_server(host: str | None = None, port: int | None = None,
           flush=True)
     server = _server_class()(uvicorn.Config(app, host=settings.host, port=settings.port,
                                     log_level="info", access_log=False))
-    server.run()
+    try:
+        server.run(sockets=[sock])
+    finally:
+        lock.release()
     return 0
+
+
+def bind_port(host: str, port: int) -> socket.socket:
+    """The API's listening socket, bound before the worker starts (a busy port is found first)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(2048)
+    except OSError:
+        sock.close()
+        raise
+    sock.set_inheritable(True)
+    return sock
 
 
 def _server_class():

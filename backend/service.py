@@ -39,12 +39,35 @@ ControlListener = Callable[[ControlState], None]
 WRITER_BUSY_TIMEOUT_MS = 500
 
 
+def open_configured_database(settings: Settings) -> storage.OpenedDatabase:
+    """The service's database; :class:`storage.DatabaseUnavailable` (one line naming the
+    variable, password hidden) when the URL is invalid or its server cannot be reached."""
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import SQLAlchemyError
+
+    url = settings.url()
+    variable = "LIGHTWELL_DATABASE_URL" if settings.database_url else "LIGHTWELL_DATA_DIR"
+    try:
+        shown = make_url(url).render_as_string(hide_password=True)
+    except Exception:  # sqlalchemy.exc.ArgumentError: not even a URL
+        shown = "<unparseable URL>"
+    try:
+        return storage.open_database(url)
+    except storage.IntegrityCheckError:
+        raise
+    except (SQLAlchemyError, ValueError, ImportError, OSError) as exc:
+        reason = str(getattr(exc, "orig", None) or exc).strip().splitlines()
+        raise storage.DatabaseUnavailable(
+            f"{variable}: cannot open the database {shown}: "
+            f"{reason[0] if reason else type(exc).__name__}") from None
+
+
 class Service:
     def __init__(self, settings: Settings, rig: RigConfig, *, start_worker: bool = True) -> None:
         self.settings = settings
         self.rig = rig
         settings.data_dir.mkdir(parents=True, exist_ok=True)
-        opened = storage.open_database(settings.url())
+        opened = open_configured_database(settings)
         self.engine = opened.engine
         self._writer_engine = (
             storage.create_db(settings.url(), busy_timeout_ms=WRITER_BUSY_TIMEOUT_MS)

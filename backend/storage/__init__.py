@@ -30,6 +30,7 @@ from backend.storage.db import (
     sqlite_pragmas,
 )
 from backend.storage.errors import (
+    DatabaseUnavailable,
     IntegrityCheckError,
     NotFoundError,
     RunConflictError,
@@ -64,6 +65,7 @@ __all__ = [
     "BatchWriter",
     "Calibration",
     "CameraSample",
+    "DatabaseUnavailable",
     "Diagnostic",
     "Event",
     "IntegrityCheckError",

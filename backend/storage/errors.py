@@ -17,3 +17,7 @@ class RunConflictError(StorageError):
 
 class IntegrityCheckError(StorageError):
     """``PRAGMA integrity_check`` reported damage when the database was opened."""
+
+
+class DatabaseUnavailable(StorageError):
+    """The configured database URL is invalid or its server cannot be reached (one line)."""
