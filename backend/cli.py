@@ -102,7 +102,7 @@ def evaluate(
     for name in list(scenarios):  # --compare leaves out a scenario whose data is not here
         path = SCENARIOS[name].scene_path(scene)
         if path is not None and not path.is_file():
-            where = f"its radiance map {path} is not here (LIGHTWELL_DATA_DIR, or --scene FILE)"
+            where = f"its radiance map {path} is not here (LIGHTWELL_SCENES_DIR, or --scene FILE)"
             if scenario:
                 raise typer.BadParameter(f"--scenario {name}: {where}")
             typer.echo(f"{name}: left out, {where}", err=True)

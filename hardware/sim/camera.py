@@ -6,6 +6,13 @@ Frames come at ``fps`` on the shared :class:`SimClock`; frame ``n`` is exposed a
 cameras show a 2-frame delay); a frame's metadata carries the settings that produced it. In
 virtual time, grabbing a frame whose time is in the future moves the clock there; a camera that
 falls behind skips to the newest frame due (like a newest-only buffer), so sequences may jump.
+
+Output: the 12-bit sensor value goes through the camera's response at the pixel format's depth
+(BayerRG8: uint8; BayerRG12: 0..4095 and BayerRG16: 0..65535 in uint16; a linear response at 12
+bits is the raw ADC value). The LED's output a frame sees is read at the middle of its exposure
+window (the light may be ramping); lamps' flicker is integrated over the window by the scene.
+For evaluation only, :meth:`SimCamera.noiseless_raw` renders any frame without temporal noise
+and without touching the camera's state.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ import math
 from collections.abc import Callable
 from typing import Literal
 
+import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -29,15 +37,18 @@ from hardware.sim.optics import (
     per_site,
     vignetting_map,
 )
-from hardware.sim.response import ResponseLike, as_response_lut
+from hardware.sim.response import PIXEL_FORMATS, ResponseLike, as_response_lut, output_lut
 from hardware.sim.scene_base import Scene
 from hardware.sim.sensor import (
     NoiseTerms,
     SensorConfig,
     Workspace,
+    prnu_map,
     to_dn_fast,
     to_dn_reference,
 )
+
+BIT_DEPTHS: dict[str, int] = {fmt: bits for bits, fmt in PIXEL_FORMATS.items()}
 
 
 class SimCameraConfig(BaseModel):
@@ -53,7 +64,7 @@ class SimCameraConfig(BaseModel):
     gain_db: float = Field(0.0, ge=0)
     exposure_range_us: tuple[float, float] = (10.0, 1_000_000.0)
     gain_range_db: tuple[float, float] = (0.0, 48.0)
-    pixel_format: Literal["BayerRG8", "BayerRG12"] = "BayerRG8"
+    pixel_format: Literal["BayerRG8", "BayerRG12", "BayerRG16"] = "BayerRG8"
     vignetting: Vignetting = Field(default_factory=Vignetting)
     sensor: SensorConfig = Field(default_factory=SensorConfig)
 
@@ -95,13 +106,21 @@ class SimCamera(Camera):
         self.led = led
         self._light_output = light_output if light_output is not None else (lambda _t: 0.0)
         self.response_lut = as_response_lut(response)
+        lut = output_lut(response, self.bit_depth)
+        self.output_lut = lut
+        # raw 12-bit output (a linear response at 12 bits) is the ADC value itself: no lookup
+        self._raw12 = self.bit_depth == 12 and np.array_equal(lut, np.arange(lut.size))
         # 65536 entries: values the ADC would clip (> 4095) map to the LUT's last entry
-        self._lut16 = np.full(65536, self.response_lut[-1], np.uint8)
-        self._lut16[: self.response_lut.size] = self.response_lut
+        self._lut16 = np.full(65536, lut[-1], lut.dtype)
+        self._lut16[: lut.size] = lut
         channels = bayer_channels(geo.height, geo.width)
         self.vignetting = vignetting_map(geo, config.vignetting)
         self.site_gain = (self.vignetting * per_site(config.sensor.channel_gains_rgb, channels)
                           ).astype(np.float32)
+        self.prnu = prnu_map(self.shape, config.sensor.prnu_pct, seed)
+        if self.prnu is not None:
+            self.site_gain *= self.prnu
+        self._black_dn = config.sensor.black_dn
         self.view = scene.view(geo, self.site_gain, led)
         self.noise = NoiseSource(self.shape, seed)
         self._ws = Workspace(self.shape)
@@ -110,6 +129,11 @@ class SimCamera(Camera):
         self._last_index = -1
         self._closed = False
         self.fault: str | None = None
+
+    @property
+    def bit_depth(self) -> int:
+        """Bits of the output image: 8, 12 or 16 (from the pixel format)."""
+        return BIT_DEPTHS[self.config.pixel_format]
 
     # ----------------------------------------------------------------- settings and timing
     def clamp(self, settings: CameraSettings) -> CameraSettings:
@@ -138,20 +162,29 @@ class SimCamera(Camera):
         return self._active
 
     # ----------------------------------------------------------------------- rendering
+    def light_at(self, index: int, exposure_us: float) -> float:
+        """The LED's relative output frame ``index`` sees: read at the middle of its exposure
+        window on the rig's clock (Unix time in a real-time service)."""
+        t_s = self.frame_time_s(index) + 0.5 * exposure_us * 1e-6
+        return float(self._light_output(t_s))
+
     def expected_dn(self, index: int, settings: CameraSettings) -> np.ndarray:
         """Mean 12-bit DN (before noise and quantisation) of frame ``index``: float32 (h, w).
 
-        The returned buffer is reused by the next render.
+        Includes the black level. The returned buffer is reused by the next render.
         """
         s = self.clamp(settings)
-        t_s = self.frame_time_s(index)  # on the rig's clock (Unix time in a real-time service)
         scene_t_s = index / self.config.fps  # the scene's own: its events, travel and turns
         sensor = self.config.sensor
         exposure_s = s.exposure_us * 1e-6
         g = 10.0 ** (s.gain_db / 20.0)
         scale = exposure_s * sensor.sensitivity_e_per_lx_s * g * sensor.dn_per_e()
-        return self.view.render(scene_t_s, float(self._light_output(t_s)), scale, exposure_s,
-                                self._ws.mu)
+        mu = self.view.render(scene_t_s, self.light_at(index, s.exposure_us), scale, exposure_s,
+                              self._ws.mu)
+        if self._black_dn > 0:
+            cv2.add(mu, self._black_dn, dst=self._ws.mu)
+            mu = self._ws.mu
+        return mu
 
     def render_dn(self, index: int, settings: CameraSettings, reference: bool = False,
                   clip: bool = True) -> np.ndarray:
@@ -173,12 +206,25 @@ class SimCamera(Camera):
 
     def render_raw(self, index: int, settings: CameraSettings) -> np.ndarray:
         """Frame ``index`` in the configured pixel format (a new array)."""
-        if self.config.pixel_format == "BayerRG12":
+        if self._raw12:
             return self.render_dn(index, settings).copy()
-        q = self.render_dn(index, settings, clip=False)
-        out = np.empty(self.shape, np.uint8)
+        return self._output(self.render_dn(index, settings, clip=False))
+
+    def _output(self, q: np.ndarray) -> np.ndarray:
+        """12-bit values (unclipped, up to 65535) through the response: a new array."""
+        out = np.empty(self.shape, self._lut16.dtype)
         np.take(self._lut16, q, out=out)
         return out
+
+    def noiseless_raw(self, index: int, settings: CameraSettings) -> np.ndarray:
+        """Frame ``index`` exposed with ``settings``, through the whole chain (response, black
+        level, vignetting, mismatch, fixed-pattern noise, bit depth, clipping) but without
+        temporal noise: same dtype, shape and format as ``Frame.raw``. For evaluation; changes
+        nothing in the camera (pending settings, last index, noise stream).
+        """
+        q = to_dn_fast(self.expected_dn(index, settings), None, None, 1.0, self._ws,
+                       clip=self._raw12)
+        return q.copy() if self._raw12 else self._output(q)
 
     # ------------------------------------------------------------------------ Camera API
     def next_index(self) -> int:

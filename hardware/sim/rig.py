@@ -4,12 +4,16 @@ Any duty source can feed the optics: a :class:`SimLight`, any object with an ``a
 attribute (e.g. a CAN-level simulated Talon SRX), or a callable returning the duty; non-SimLight
 sources go through the rig's :class:`LedResponse`. ``light_output()`` is the sum of the sources'
 relative luminous outputs, which scales the LED bar's per-unit illuminance in every camera.
+
+A non-SimLight source's duty goes through the rig's ``led_timing`` (CAN delay and ramp, see
+:mod:`hardware.sim.led_timing`): the rig reads the source whenever the optics ask for the light,
+and a changed duty counts as a command at that moment on the rig's clock.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,9 +21,14 @@ from hardware.base import Frame
 from hardware.sim.camera import SimCamera, SimCameraConfig
 from hardware.sim.clock import SimClock
 from hardware.sim.led import LedBar, LedResponse, default_heads
+from hardware.sim.led_timing import DutyHistory, LedTiming
 from hardware.sim.light import SimLight
 from hardware.sim.response import ResponseLike
 from hardware.sim.scene_base import Scene
+
+if TYPE_CHECKING:
+    from hardware.sim.scenarios import Scenario
+    from hardware.sim.variant import CameraVariant
 
 DutySource = SimLight | Callable[[], float] | Any
 """A SimLight, an object with ``applied_duty`` (0..1), or a callable returning it."""
@@ -51,7 +60,10 @@ class SimRig:
         real_time: bool = False,
         clock: SimClock | None = None,
         response: ResponseLike = None,
+        responses: Sequence[ResponseLike] | None = None,
+        led_timing: LedTiming | None = None,
     ) -> None:
+        """``responses`` (one per camera, cycled) overrides ``response`` (every camera's)."""
         if not cameras:
             raise ValueError("a rig needs at least one camera")
         ids = [c.camera_id for c in cameras]
@@ -62,14 +74,19 @@ class SimRig:
         self.clock = clock if clock is not None else SimClock(real_time=real_time)
         self.led = led or LedBar(heads=default_heads([c.geometry.yaw_deg for c in cameras]))
         self.led_response = led_response or LedResponse()
+        self.led_timing = led_timing or LedTiming()
+        self.variant: CameraVariant | None = None  # set by scenarios.build_rig
+        self.scenario: Scenario | None = None
+        self._histories: dict[int, DutyHistory] = {}
         self.lights: list[DutySource] = (
             list(lights) if lights is not None else [SimLight(clock=self.clock)])
+        per_camera = list(responses) if responses else [response]
         self.cameras: list[SimCamera] = []
         for i, cfg in enumerate(cameras):
             cam_seed = int(np.random.SeedSequence([self.seed, i]).generate_state(1)[0])
             self.cameras.append(SimCamera(
-                cfg, scene, clock=self.clock, led=self.led,
-                light_output=self.light_output, response=response, seed=cam_seed))
+                cfg, scene, clock=self.clock, led=self.led, light_output=self.light_output,
+                response=per_camera[i % len(per_camera)], seed=cam_seed))
 
     def attach_light(self, source: DutySource) -> None:
         """Add a duty source (e.g. a Talon-backed light) to the optics."""
@@ -77,13 +94,19 @@ class SimRig:
         self.lights.append(source)
 
     def light_output(self, t_s: float | None = None) -> float:
-        """Total relative luminous output of every light now (``t_s`` is informational)."""
+        """Total relative luminous output of every light at ``t_s`` (now by default)."""
+        now = self.clock.now_s()
+        t = now if t_s is None else t_s
         total = 0.0
         for src in self.lights:
             if isinstance(src, SimLight):
-                total += src.luminous_output()
-            else:
-                total += self.led_response.output(_duty_of(src))
+                total += src.luminous_output(t)
+                continue
+            history = self._histories.get(id(src))
+            if history is None:
+                history = self._histories[id(src)] = DutyHistory(self.led_timing, 0.0)
+            history.command(now, _duty_of(src))
+            total += self.led_response.output(history.at(t))
         return total
 
     @property

@@ -14,6 +14,12 @@
   (cam0) looks at, robot 1 m left of the axis (left and right walls at different distances).
 - ``hdr-panorama`` — a real radiance map (``StageEnvLatLong.hdr``), the robot turning at 20°/s;
   ``scene_file`` overrides the file.
+
+Radiance maps are read from :func:`scenes_dir`: ``$LIGHTWELL_SCENES_DIR``, or the maps shipped in
+``hardware/sim/scenes`` (the built-in scenarios need only those). A
+:class:`~hardware.sim.variant.CameraVariant` passed to :func:`build_rig` changes the cameras and
+the light without the controllers being told (see :mod:`hardware.sim.variant`); scenarios whose
+ambient light comes from lamps (``lamp_lit``) get the variant's mains flicker.
 """
 
 from __future__ import annotations
@@ -27,22 +33,28 @@ from pydantic import BaseModel, ConfigDict, Field
 from hardware.sim.camera import SimCameraConfig
 from hardware.sim.clock import SimClock
 from hardware.sim.events import Event, LightSwitch
+from hardware.sim.flicker import Flicker
 from hardware.sim.led import LedBar, default_heads
+from hardware.sim.led_timing import LedTiming
 from hardware.sim.light import SimLight, SimLightConfig
 from hardware.sim.optics import CameraGeometry
+from hardware.sim.response import PIXEL_FORMATS
 from hardware.sim.rig import SimRig
 from hardware.sim.scene_base import Scene
 from hardware.sim.scene_conduit import ConduitScene
 from hardware.sim.scene_hdr import HdrScene
 from hardware.sim.scene_wall import WallScene
+from hardware.sim.sensor import SensorConfig
+from hardware.sim.variant import CameraVariant, mismatch_factors
+
+PACKAGED_SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+"""The radiance maps shipped with the project (with their licence)."""
 
 
-def data_dir() -> Path:
-    """The shared real-data folder: ``$LIGHTWELL_DATA_DIR`` or ``<project>/../shared/data``."""
-    env = os.environ.get("LIGHTWELL_DATA_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+def scenes_dir() -> Path:
+    """The folder radiance maps are read from: ``$LIGHTWELL_SCENES_DIR`` or the packaged one."""
+    env = os.environ.get("LIGHTWELL_SCENES_DIR")
+    return Path(env).expanduser() if env else PACKAGED_SCENES_DIR
 
 
 class Scenario(BaseModel):
@@ -56,7 +68,7 @@ class Scenario(BaseModel):
     scene_kind: Literal["conduit", "wall", "hdr"]
     scene_params: dict[str, Any] = Field(default_factory=dict)
     scene_file: str | None = None
-    """For ``hdr`` scenes: a path, absolute or relative to :func:`data_dir`."""
+    """For ``hdr`` scenes: a path, absolute or relative to :func:`scenes_dir`."""
     events: list[Event] = Field(default_factory=list)
     camera_yaws_deg: list[float] = Field(default_factory=lambda: [0.0, 90.0, 180.0, 270.0])
     hfov_deg: float = 70.0
@@ -68,13 +80,14 @@ class Scenario(BaseModel):
     led_half_angle_deg: float = 60.0
     light: SimLightConfig = Field(default_factory=SimLightConfig)
     has_light: bool = Field(True, description="False: no LED bar (seed 001's experiments)")
+    lamp_lit: bool = Field(False, description="ambient light from mains lamps (they flicker)")
 
     def scene_path(self, scene_file: str | Path | None = None) -> Path | None:
         """The radiance map an ``hdr`` scene reads (``None`` for the others)."""
         if self.scene_kind != "hdr":
             return None
         path = Path(scene_file or self.scene_file or "")
-        return path if path.is_absolute() else data_dir() / path
+        return path if path.is_absolute() else scenes_dir() / path
 
     def make_scene(self, seed: int = 0, scene_file: str | Path | None = None) -> Scene:
         params = dict(self.scene_params)
@@ -105,6 +118,7 @@ SCENARIOS: dict[str, Scenario] = {
                     LightSwitch(at_s=6.0, factor=3 / 500), LightSwitch(at_s=8.0, factor=500 / 3)],
             exposure_us=3000.0,
             has_light=False,
+            lamp_lit=True,
         ),
         Scenario(
             name="dark-conduit",
@@ -123,6 +137,7 @@ SCENARIOS: dict[str, Scenario] = {
             scene_kind="conduit",
             scene_params={"diameter_m": 10.0, "ambient_lx": 400.0, "speed_mps": 0.5},
             camera_yaws_deg=[45.0, 135.0, 225.0, 315.0],
+            lamp_lit=True,
         ),
         Scenario(
             name="mixed-directions",
@@ -140,10 +155,11 @@ SCENARIOS: dict[str, Scenario] = {
             description="real radiance map StageEnvLatLong.hdr, robot turning at 20°/s",
             seconds=18.0,
             scene_kind="hdr",
-            scene_file="scenes/StageEnvLatLong.hdr",
+            scene_file="StageEnvLatLong.hdr",
             scene_params={"projection": "equirect", "mean_irradiance_lx": 60.0,
                           "yaw_rate_deg_s": 20.0},
             has_light=False,
+            lamp_lit=True,  # a stage lit by its lamps
         ),
     ]
 }
@@ -164,29 +180,60 @@ def build_rig(
     scene_file: str | Path | None = None,
     real_time: bool = False,
     start_s: float = 0.0,
+    variant: CameraVariant | None = None,
 ) -> SimRig:
-    """A :class:`SimRig` for scenario ``name`` with ``cameras`` cameras of ``resolution`` (w, h)."""
+    """A :class:`SimRig` for scenario ``name`` with ``cameras`` cameras of ``resolution`` (w, h).
+
+    ``variant`` (None: nominal) changes the camera models and the light; the rig keeps it as
+    ``rig.variant`` and the scenario as the variant made it (its fps and delay) as
+    ``rig.scenario``.
+    """
     sc = get_scenario(name)
     if not 1 <= cameras <= 16:
         raise ValueError(f"cameras must be within 1..16, got {cameras}")
+    var = variant if variant is not None else CameraVariant()
+    if not isinstance(var, CameraVariant):
+        raise TypeError(f"variant must be a CameraVariant, got {type(var).__name__}")
+    sc = sc.model_copy(update={
+        "fps": var.fps if var.fps is not None else sc.fps,
+        "control_delay_frames": (var.control_delay_frames if var.control_delay_frames is not None
+                                 else sc.control_delay_frames),
+        "light": sc.light.model_copy(update={"timing": LedTiming(
+            can_delay_ms=var.led_delay_ms, ramp_ms=var.led_ramp_ms)}),
+    })
     width, height = (int(v) for v in resolution)
     yaws = sc.yaws(cameras)
-    configs = [
-        SimCameraConfig(
+    factors = mismatch_factors(seed, cameras, var.gain_mismatch)
+    vignetting = var.vignetting_model()
+    base_sensor = SensorConfig()
+    configs = []
+    for i, y in enumerate(yaws):
+        sensor = base_sensor.model_copy(update={
+            "sensitivity_e_per_lx_s": base_sensor.sensitivity_e_per_lx_s * factors[i],
+            "prnu_pct": var.fpn_pct, "black_level": var.black_level})
+        extra = {"vignetting": vignetting} if vignetting is not None else {}
+        configs.append(SimCameraConfig(
             camera_id=f"cam{i}",
             geometry=CameraGeometry(width=width, height=height, hfov_deg=sc.hfov_deg, yaw_deg=y),
             fps=sc.fps,
             control_delay_frames=sc.control_delay_frames,
             exposure_us=sc.exposure_us,
             gain_db=sc.gain_db,
-        )
-        for i, y in enumerate(yaws)
-    ]
+            pixel_format=PIXEL_FORMATS[var.bit_depth],
+            sensor=sensor,
+            **extra,
+        ))
     led = LedBar(heads=default_heads(yaws, sc.led_half_angle_deg),
                  intensity_cd=sc.led_intensity_cd)
     scene = sc.make_scene(seed=seed, scene_file=scene_file)
+    if sc.lamp_lit:
+        scene.flicker = Flicker(mains_hz=var.flicker_hz, depth=var.flicker_depth)
     clock = SimClock(real_time=real_time, start_s=start_s)
-    rig = SimRig(scene, configs, lights=[], led=led, seed=seed, clock=clock)
+    rig = SimRig(scene, configs, lights=[], led=led, seed=seed, clock=clock,
+                 responses=[var.response_of(i) for i in range(cameras)],
+                 led_timing=sc.light.timing)
     if sc.has_light:
         rig.attach_light(SimLight(sc.light, clock=rig.clock))
+    rig.variant = var
+    rig.scenario = sc
     return rig

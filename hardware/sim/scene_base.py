@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from hardware.sim.events import Event, SceneState, Timeline
+from hardware.sim.flicker import Flicker
 from hardware.sim.led import LedBar
 from hardware.sim.optics import CameraGeometry
 
@@ -51,10 +52,20 @@ def box_blur(img: np.ndarray, length_px: tuple[float, float], tmp: np.ndarray) -
 
 
 class Scene(ABC):
-    """A world shared by every camera of a rig; events change it over time."""
+    """A world shared by every camera of a rig; events change it over time.
+
+    ``flicker``: mains flicker of the lamps that give the scene's ambient light (off by default;
+    a lamp-lit scenario's camera variant sets it). Views multiply their ambient (lamp) light,
+    not the LED's or daylight's, by :meth:`ambient_gain`.
+    """
 
     def __init__(self, events: list[Event] | None = None) -> None:
         self.timeline = Timeline(events)
+        self.flicker = Flicker()
+
+    def ambient_gain(self, t_s: float, exposure_s: float) -> float:
+        """Mean flicker factor of the lamps over the exposure starting at ``t_s`` (1: none)."""
+        return self.flicker.gain(t_s, exposure_s) if self.flicker.active else 1.0
 
     def travel_m(self, t_s: float) -> float:
         """Robot's axial position at ``t_s`` (scenes where the robot moves override)."""

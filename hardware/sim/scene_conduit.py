@@ -57,6 +57,8 @@ class _ConduitView(SceneView):
         travel = sc.travel_m(t_s)
         st = sc.state(t_s)
         amb = sc.ambient_lx * st.ambient_factor + st.extra_illuminance_lx
+        if sc.flicker.active:  # the lamps flicker, the daylight from an opening does not
+            amb *= sc.ambient_gain(t_s, exposure_s)
         opening = sc.opening_relative_m(st, travel)
         if opening is not None:
             gap = max(opening - self._u_rep, sc.radius_m)

@@ -97,6 +97,8 @@ class _HdrView(SceneView):
         sc = self.scene
         st = sc.state(t_s)
         k_amb = scale * st.ambient_factor
+        lamps = sc.ambient_gain(t_s, exposure_s) if sc.flicker.active else 1.0
+        k_amb *= lamps
         if self._base is not None:
             cv2.addWeighted(self._base, k_amb, self._led, scale * led_output, 0.0, dst=out)
         else:
@@ -107,7 +109,8 @@ class _HdrView(SceneView):
             cv2.multiply(blurred, self._site, dst=out, scale=k_amb)
             cv2.scaleAdd(self._led, scale * led_output, out, dst=out)
         if st.extra_illuminance_lx > 0:
-            cv2.scaleAdd(self._site, scale * st.extra_illuminance_lx * sc.led_albedo, out, dst=out)
+            cv2.scaleAdd(self._site, scale * st.extra_illuminance_lx * sc.led_albedo * lamps, out,
+                         dst=out)
         return out
 
     def blur_px_per_s(self, t_s: float) -> tuple[float, float]:

@@ -28,6 +28,8 @@ class _WallView(SceneView):
                out: np.ndarray) -> np.ndarray:
         st = self.scene.state(t_s)
         amb = self.scene.ambient_lx * st.ambient_factor + st.extra_illuminance_lx
+        if self.scene.flicker.active:
+            amb *= self.scene.ambient_gain(t_s, exposure_s)
         cv2.addWeighted(self._a, scale * amb, self._b, scale * led_output, 0.0, dst=out)
         return out
 

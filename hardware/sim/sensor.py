@@ -6,8 +6,12 @@
     noise       σ²  = μ · g · K  (shot: Poisson, gain-amplified)
                     + (g · K · σ_read)²  (read noise, gain-amplified)
                     + σ_adc²             (ADC/quantisation noise, after the gain)
+    pedestal    μ  += black_level · 4095                           (before the noise and ADC)
     output      q   = clip(round(μ + σ · n), 0, 4095),  n ~ N(0, 1)
-    8-bit       I   = CRF_LUT[q]  (see :mod:`hardware.sim.response`)
+    image       I   = CRF_LUT[q]  at 8, 12 or 16 bits (see :mod:`hardware.sim.response`)
+
+Fixed-pattern noise (PRNU) and a camera's sensitivity mismatch scale the per-site sensitivity
+once, when the camera is made (the camera folds them into its per-site gain map).
 
 Scenes deliver ``μ`` directly (the camera passes ``t_s · S · g · K`` as the render scale), so the
 per-frame cost is a few fused float32 passes. :func:`to_dn_reference` is the straightforward
@@ -38,9 +42,28 @@ class SensorConfig(BaseModel):
     adc_noise_dn: float = Field(0.5, ge=0)
     channel_gains_rgb: tuple[float, float, float] = (0.8, 1.0, 0.7)
     noise: bool = True
+    prnu_pct: float = Field(0.0, ge=0.0, le=20.0)
+    """Fixed-pattern gain noise (photo-response non-uniformity): each site's sensitivity is
+    multiplied once by 1 + prnu_pct/100 · n, n ~ N(0, 1) drawn from the camera's seed."""
+    black_level: float = Field(0.0, ge=0.0, lt=0.5)
+    """Pedestal added to the signal before the ADC, as a fraction of its full scale (4095 DN):
+    it survives into the output (nothing subtracts it) and costs as much headroom."""
 
     def dn_per_e(self) -> float:
         return ADC_MAX_DN / self.full_well_e
+
+    @property
+    def black_dn(self) -> float:
+        return self.black_level * ADC_MAX_DN
+
+
+def prnu_map(shape: tuple[int, int], prnu_pct: float, seed: int) -> np.ndarray | None:
+    """Per-site fixed-pattern gain 1 + prnu_pct/100 · n (float32), or None without PRNU."""
+    if prnu_pct <= 0:
+        return None
+    rng = np.random.default_rng([0x5F9E, int(seed)])
+    gain = 1.0 + (prnu_pct / 100.0) * rng.standard_normal(shape, dtype=np.float32)
+    return np.maximum(gain, 0.0).astype(np.float32)
 
 
 @dataclass

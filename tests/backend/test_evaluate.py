@@ -10,7 +10,7 @@ from backend.cli import app
 from backend.evaluate.feasible import least_feasible_duty
 from backend.evaluate.metrics import summarize
 from backend.evaluate.run import run_scenario
-from hardware.sim.scenarios import SCENARIOS, data_dir
+from hardware.sim.scenarios import SCENARIOS
 
 RES = (200, 138)
 KEYS = {"settle_ms", "overshoot_pct", "steady_error_levels", "spread_levels", "oscillations",
@@ -18,14 +18,8 @@ KEYS = {"settle_ms", "overshoot_pct", "steady_error_levels", "spread_levels", "o
         "orb_tracked", "output_hz"}
 
 
-def needs_data(name):
-    if name == "hdr-panorama" and not (data_dir() / "scenes").is_dir():
-        pytest.skip(f"hdr-panorama needs the radiance maps in {data_dir()} (absent)")
-
-
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_every_scenario_runs_and_reports_all_metrics(name):
-    needs_data(name)
     trace = run_scenario(name, "pid-consensus", cameras=4, resolution=RES)
     m = summarize(trace)
     assert set(m) >= KEYS
@@ -77,7 +71,7 @@ def test_cli_compare_covers_every_mode_and_scenario():
     runs = json.loads(result.stdout)["runs"]
     modes = {r["mode"] for r in runs}
     assert {"pid-consensus", "bracketing", "builtin-mean", "shim", "kim"} <= modes
-    assert {r["scenario"] for r in runs} == set(SCENARIOS) or not (data_dir() / "scenes").is_dir()
+    assert {r["scenario"] for r in runs} == set(SCENARIOS)  # the radiance map ships with it
 
 
 def test_cli_rejects_bad_arguments():
@@ -107,7 +101,7 @@ def test_controller_errors_are_counted():
 
 
 def test_compare_leaves_out_a_scenario_whose_data_is_missing(tmp_path, monkeypatch):
-    monkeypatch.setenv("LIGHTWELL_DATA_DIR", str(tmp_path))  # no radiance maps here
+    monkeypatch.setenv("LIGHTWELL_SCENES_DIR", str(tmp_path))  # no radiance maps here
     result = CliRunner().invoke(app, ["evaluate", "--compare", "--mode", "pid-consensus",
                                       "--seconds", "0.5", "--cameras", "1", "--resolution",
                                       "64x44", "--json"])

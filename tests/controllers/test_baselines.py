@@ -23,7 +23,6 @@ from controllers.baselines.shim import (
 )
 from controllers.exposure import ExposureLimits
 from controllers.types import CameraSettings, Observation
-from hardware.sim.scenarios import data_dir
 
 LOW_RES = (200, 138)
 
@@ -168,8 +167,6 @@ def test_kim_converges_after_each_light_switch_and_pays_for_seeds() -> None:
     assert row["controller_errors"] == 0
 
 
-@pytest.mark.skipif(not (data_dir() / "scenes" / "StageEnvLatLong.hdr").exists(),
-                    reason="hdr-panorama needs ../shared/data/scenes/StageEnvLatLong.hdr")
 @pytest.mark.parametrize("mode", ["shim", "kim"])
 def test_baselines_track_the_hdr_panorama(mode: str) -> None:
     # the robot turns at 20°/s, so brightness never settles for good; "converges" here means the

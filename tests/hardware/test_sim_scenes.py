@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -11,12 +13,13 @@ from controllers.types import CameraSettings
 from hardware.base import MissingDependency
 from hardware.sim.events import LightSwitch, PassingLamp
 from hardware.sim.led import LedResponse
-from hardware.sim.scenarios import SCENARIOS, build_rig, data_dir
+from hardware.sim.scenarios import PACKAGED_SCENES_DIR, SCENARIOS, build_rig, scenes_dir
 from hardware.sim.scene_hdr import HdrScene, load_radiance
 from hardware.sim.scene_wall import WallScene
 from tests.hardware.sim_helpers import wall_camera
 
 S = CameraSettings(6000.0, 17.0)
+SHARED_SCENES = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "scenes"
 
 
 def test_led_inverse_square_falloff_closer_wall_brighter() -> None:
@@ -65,8 +68,6 @@ def test_light_switch_scales_irradiance_at_t() -> None:
 
 def test_every_scenario_builds_and_renders() -> None:
     for name in SCENARIOS:
-        if name == "hdr-panorama" and not (data_dir() / "scenes").is_dir():
-            continue
         rig = build_rig(name, cameras=4, resolution=(80, 56), seed=1)
         frames = rig.grab_all()
         assert len(frames) == 4
@@ -106,19 +107,43 @@ def test_unknown_scenario_names_the_choices() -> None:
 
 
 @pytest.fixture
-def scenes_dir():
-    d = data_dir() / "scenes"
-    if not d.is_dir():
-        pytest.skip(f"real data folder {d} is absent")
-    return d
+def shared_scenes() -> Path:
+    """The other radiance maps of the project's real data (not shipped with the project)."""
+    if not SHARED_SCENES.is_dir():
+        pytest.skip(f"real data folder {SHARED_SCENES} is absent")
+    return SHARED_SCENES
 
 
-def test_hdr_file_loads_as_float_radiance(scenes_dir) -> None:
-    img = load_radiance(scenes_dir / "StageEnvLatLong.hdr")
-    assert img.shape == (500, 1000, 3) and img.dtype == np.float32 and img.max() > 100
+def test_shipped_panorama_loads_as_float_radiance(monkeypatch) -> None:
+    monkeypatch.delenv("LIGHTWELL_SCENES_DIR", raising=False)
+    assert scenes_dir() == PACKAGED_SCENES_DIR
+    img = load_radiance(scenes_dir() / "StageEnvLatLong.hdr")
+    assert img.shape == (400, 800, 3) and img.dtype == np.float32 and img.max() > 100
+    licence = (PACKAGED_SCENES_DIR / "LICENSE-openexr-images").read_text()
+    assert "Redistribution and use in source and binary forms" in licence
 
 
-def test_panorama_gives_each_camera_its_sector_and_rotates(scenes_dir) -> None:
+def test_shipped_panorama_is_the_shared_map_downscaled(shared_scenes) -> None:
+    full = load_radiance(shared_scenes / "StageEnvLatLong.hdr")
+    small = load_radiance(PACKAGED_SCENES_DIR / "StageEnvLatLong.hdr")
+    expect = cv2.resize(full, (800, 400), interpolation=cv2.INTER_AREA)
+    rel = np.abs(small - expect) / np.maximum(expect, 1e-3)
+    assert float(np.median(rel)) < 0.005  # RGBE keeps 8 bits of mantissa per channel
+    assert float(np.mean(small)) == pytest.approx(float(np.mean(full)), rel=0.01)
+
+
+def test_scenes_dir_setting_is_not_the_database_folder(monkeypatch, tmp_path) -> None:
+    monkeypatch.delenv("LIGHTWELL_SCENES_DIR", raising=False)
+    monkeypatch.setenv("LIGHTWELL_DATA_DIR", str(tmp_path / "db"))
+    assert scenes_dir() == PACKAGED_SCENES_DIR
+    assert SCENARIOS["hdr-panorama"].scene_path() == PACKAGED_SCENES_DIR / "StageEnvLatLong.hdr"
+    monkeypatch.setenv("LIGHTWELL_SCENES_DIR", str(tmp_path))
+    assert SCENARIOS["hdr-panorama"].scene_path() == tmp_path / "StageEnvLatLong.hdr"
+    with pytest.raises(FileNotFoundError, match=r"StageEnvLatLong\.hdr"):
+        build_rig("hdr-panorama", cameras=1, resolution=(32, 22))
+
+
+def test_panorama_gives_each_camera_its_sector_and_rotates() -> None:
     rig = build_rig("hdr-panorama", cameras=4, resolution=(96, 66))
     first = {c.camera_id: c.expected_dn(0, CameraSettings(2000.0, 0.0)).copy()
              for c in rig.cameras}
@@ -128,17 +153,17 @@ def test_panorama_gives_each_camera_its_sector_and_rotates(scenes_dir) -> None:
     assert not np.allclose(turned, first["cam0"], rtol=0.05)
 
 
-def test_planar_hdr_and_scene_file_override(scenes_dir) -> None:
-    scene = HdrScene(scenes_dir / "Desk.hdr", projection="planar", mean_irradiance_lx=100.0)
+def test_planar_hdr_and_scene_file_override(shared_scenes) -> None:
+    scene = HdrScene(shared_scenes / "Desk.hdr", projection="planar", mean_irradiance_lx=100.0)
     cam = wall_camera(scene=scene, width=96, height=66)
     mu = cam.expected_dn(0, CameraSettings(5000.0, 0.0))
     assert mu.max() > 20 * np.median(mu)  # the desk lamp's dynamic range survives
     rig = build_rig("hdr-panorama", cameras=1, resolution=(64, 44),
-                    scene_file=scenes_dir / "Tree.hdr")
+                    scene_file=shared_scenes / "Tree.hdr")
     assert rig.scene.image_bgr.shape[:2] == (906, 928)
 
 
-def test_exr_radiance_maps_read_like_hdr(tmp_path, scenes_dir) -> None:
+def test_exr_radiance_maps_read_like_hdr(tmp_path, shared_scenes) -> None:
     try:
         import OpenEXR
     except ImportError:
@@ -147,7 +172,7 @@ def test_exr_radiance_maps_read_like_hdr(tmp_path, scenes_dir) -> None:
         pytest.skip("OpenEXR not installed (pip install -e '.[test]'); without it .exr files "
                     "raise MissingDependency, tested below")
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    bgr = load_radiance(scenes_dir / "Desk.hdr")
+    bgr = load_radiance(shared_scenes / "Desk.hdr")
     rgb = np.ascontiguousarray(bgr[..., ::-1])
     OpenEXR.File(header, {"RGB": rgb}).write(str(tmp_path / "desk.exr"))
     np.testing.assert_array_equal(load_radiance(tmp_path / "desk.exr"), bgr)
@@ -162,7 +187,7 @@ def test_exr_radiance_maps_read_like_hdr(tmp_path, scenes_dir) -> None:
     # a scene from the .exr renders as the one from the .hdr
     frames = [wall_camera(scene=HdrScene(path, projection="planar", mean_irradiance_lx=100.0),
                           width=96, height=66).expected_dn(0, CameraSettings(5000.0, 0.0))
-              for path in (scenes_dir / "Desk.hdr", tmp_path / "desk.exr")]
+              for path in (shared_scenes / "Desk.hdr", tmp_path / "desk.exr")]
     np.testing.assert_array_equal(*frames)
     OpenEXR.File(header, {"Z": rgb[..., 0]}).write(str(tmp_path / "depth.exr"))
     with pytest.raises(ValueError, match=r"depth\.exr: no R, G, B or Y channels \(has \['Z'\]\)"):
