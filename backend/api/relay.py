@@ -18,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import hmac
+import logging
 from collections.abc import Callable
 from urllib.parse import urlencode
 
@@ -27,6 +28,8 @@ import websockets
 from fastapi import FastAPI, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.responses import JSONResponse, RedirectResponse
 from starlette.requests import HTTPConnection
+
+logging.getLogger("httpx").setLevel(logging.WARNING)  # not one INFO line per relayed request
 
 TOKEN_COOKIE = "lightwell_token"
 TOKEN_QUERY = "token"
@@ -120,9 +123,9 @@ def _cookie_redirect(request: Request, token: str) -> Response:
 
 
 async def _relay_http(request: Request, path: str, port: int) -> Response:
-    headers = {}
-    if "accept-encoding" in request.headers:
-        headers["accept-encoding"] = request.headers["accept-encoding"]
+    # the client's own Accept-Encoding, or none: httpx would otherwise offer gzip on its behalf
+    # and a client that asked for nothing (plain curl) would get a compressed body
+    headers = {"accept-encoding": request.headers.get("accept-encoding", "identity")}
     url = f"http://127.0.0.1:{port}/{path}"
     try:
         async with httpx.AsyncClient(timeout=10.0) as client:
@@ -130,6 +133,8 @@ async def _relay_http(request: Request, path: str, port: int) -> Response:
                 client.build_request(request.method, url, headers=headers), stream=True)
             body = b"".join([chunk async for chunk in upstream.aiter_raw()])
             await upstream.aclose()
+    except httpx.InvalidURL:  # e.g. a control character in the path: nothing viser serves
+        return JSONResponse({"detail": "Not Found"}, status_code=404)
     except httpx.HTTPError:
         return JSONResponse({"detail": "dashboard unavailable"}, status_code=502)
     out = {k: upstream.headers[k] for k in _HOP_HEADERS if k in upstream.headers}
@@ -179,5 +184,6 @@ async def _relay_ws(websocket: WebSocket, port: int, check_token: TokenCheck | N
                                      websockets.WebSocketException, RuntimeError, OSError):
                 await task
         await upstream.close()
-        with contextlib.suppress(RuntimeError, OSError):
+        # the browser tab may be gone already (closing it is how a dashboard session ends)
+        with contextlib.suppress(RuntimeError, OSError, WebSocketDisconnect):
             await websocket.close()

@@ -3,6 +3,9 @@ shadowed, websocket relayed both ways, and no share URL can be requested."""
 
 from __future__ import annotations
 
+import http.client
+import logging
+import socket
 import threading
 from typing import Any
 
@@ -141,3 +144,62 @@ def test_disable_share_url_is_idempotent() -> None:
         disable_share_url(server)
     finally:
         server.stop()
+
+
+class _Records(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+
+def test_a_closed_dashboard_tab_logs_no_traceback(served: ServedApp) -> None:
+    records = _Records()
+    logger = logging.getLogger("uvicorn.error")
+    logger.addHandler(records)
+    try:
+        for _ in range(2):  # a tab killed mid-stream: the TCP connection drops, no close frame
+            ws = connect(served.url.replace("http", "ws"), subprotocols=[SUBPROTOCOL],
+                         open_timeout=5, additional_headers={"Cookie": f"{TOKEN_COOKIE}={TOKEN}"})
+            assert isinstance(ws.recv(timeout=10), bytes)
+            ws.socket.shutdown(socket.SHUT_RDWR)
+            ws.socket.close()
+        # the relay has noticed both once a new connection is served after them
+        with connect(served.url.replace("http", "ws"), subprotocols=[SUBPROTOCOL],
+                     open_timeout=5, additional_headers={"Cookie": f"{TOKEN_COOKIE}={TOKEN}"}
+                     ) as ws:
+            assert isinstance(ws.recv(timeout=10), bytes)
+        # every relay has run its close once the server holds no connection any more
+        wait_for(lambda: not served.server.server_state.connections, 10.0,
+                 "the relays of the dropped tabs to end")
+    finally:
+        logger.removeHandler(records)
+    assert not [m for m in records.messages if "Exception in ASGI application" in m], \
+        records.messages
+
+
+def test_the_relay_answers_plain_bytes_to_a_client_that_offers_no_encoding(
+        served: ServedApp) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", served.port, timeout=10)
+    conn.putrequest("GET", "/", skip_accept_encoding=True)  # no Accept-Encoding at all
+    conn.putheader("Authorization", f"Bearer {TOKEN}")
+    conn.endheaders()
+    response = conn.getresponse()
+    body = response.read()
+    assert response.status == 200
+    assert response.getheader("content-encoding") in (None, "identity")
+    assert b"<html" in body.lower()
+    with httpx.Client(base_url=served.url) as client:  # one that offers gzip may get it
+        page = client.get("/", headers={"Authorization": f"Bearer {TOKEN}",
+                                        "Accept-Encoding": "gzip"})
+        assert page.status_code == 200 and "<html" in page.text.lower()
+
+
+def test_a_path_no_url_can_carry_is_a_404_not_a_500(served: ServedApp) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", served.port, timeout=10)
+    conn.putrequest("GET", "/%1B", skip_accept_encoding=True)
+    conn.putheader("Authorization", f"Bearer {TOKEN}")
+    conn.endheaders()
+    assert conn.getresponse().status == 404
