@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import sys
 
+import click
 import typer
+from typer.core import TyperCommand
 
 app = typer.Typer(help="Lightwell: consensus camera auto-adjustment for inspection robots.",
                   no_args_is_help=True, add_completion=False)
@@ -67,72 +69,53 @@ def _resolution(text: str) -> tuple[int, int]:
     return w, h
 
 
-@app.command()
+class _EvaluateCommand(TyperCommand):
+    """``evaluate``, whose help ends with the names its options accept (looked up only when the
+    help is shown: importing every controller and scenario is too slow for every command)."""
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        from backend.evaluate.command import choices_text
+
+        self.epilog = choices_text()
+        super().format_help(ctx, formatter)
+
+
+@app.command(cls=_EvaluateCommand)
 def evaluate(
-    scenario: list[str] = typer.Option(None, "--scenario", help="scenario name (repeatable)"),
-    mode: list[str] = typer.Option(None, "--mode", help="controller mode (repeatable)"),
+    scenario: list[str] = typer.Option(None, "--scenario", help="scenario name (repeatable; "
+                                       "names below)"),
+    mode: list[str] = typer.Option(None, "--mode", help="controller mode (repeatable; names "
+                                   "below)"),
+    variant: list[str] = typer.Option(None, "--variant", help="camera variant the controllers "
+                                      "are not told (repeatable; names below)"),
+    matrix: str = typer.Option(None, "--matrix", help="run every mode x scenario x variant x "
+                               "seed of a matrix (a name below, or a .toml file); --scenario, "
+                               "--mode, --variant, --seed, --cameras, --seconds, --resolution "
+                               "narrow or override it"),
+    compare: bool = typer.Option(False, "--compare", help="check the targets on the worst case "
+                                 "over a matrix (--matrix, default 'default')"),
     scene: str = typer.Option(None, "--scene", help="radiance map file for hdr-panorama"),
-    cameras: int = typer.Option(4, "--cameras", min=1, max=16),
+    cameras: int = typer.Option(None, "--cameras", min=1, max=16, help="[default: 4]"),
     seconds: float = typer.Option(None, "--seconds", min=0.1),
-    resolution: str = typer.Option("400x276", "--resolution", help="WxH of each camera"),
-    out: str = typer.Option(None, "--out", help="folder for PNG plots"),
-    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
-    compare: bool = typer.Option(False, "--compare", help="every mode over every scenario"),
-    seed: int = typer.Option(0, "--seed"),
+    resolution: str = typer.Option(None, "--resolution", help="WxH of each camera "
+                                   "[default: 400x276]"),
+    out: str = typer.Option(None, "--out", help="folder for PNG plots (and, for a matrix, "
+                            "runs.jsonl and summary.json)"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON (a matrix: one line per "
+                                 "run, then one line with the per-mode summary)"),
+    seed: int = typer.Option(None, "--seed", help="[default: 0; a matrix: its seeds]"),
 ) -> None:
-    """Run controllers in closed loop on simulated scenarios (virtual time) and report metrics."""
+    """Run controllers in closed loop on simulated scenarios (virtual time) and report metrics
+    measured against references the controllers never see."""
     from pathlib import Path
 
-    from backend.evaluate.report import (
-        available_modes,
-        evaluate_one,
-        format_table,
-        target_checks,
-    )
-    from controllers import registry
-    from hardware.sim.scenarios import SCENARIOS
+    from backend.evaluate.command import EvaluateOptions, run_evaluate
 
-    size = _resolution(resolution)
-    scenarios = list(scenario) if scenario else (list(SCENARIOS) if compare else [])
-    if not scenarios:
-        raise typer.BadParameter("give --scenario NAME (or --compare for all)")
-    for name in scenarios:
-        if name not in SCENARIOS:
-            raise typer.BadParameter(f"--scenario: unknown {name!r}; choose from {list(SCENARIOS)}")
-    for name in list(scenarios):  # --compare leaves out a scenario whose data is not here
-        path = SCENARIOS[name].scene_path(scene)
-        if path is not None and not path.is_file():
-            where = f"its radiance map {path} is not here (LIGHTWELL_SCENES_DIR, or --scene FILE)"
-            if scenario:
-                raise typer.BadParameter(f"--scenario {name}: {where}")
-            typer.echo(f"{name}: left out, {where}", err=True)
-            scenarios.remove(name)
-    modes = available_modes(mode) if (compare or mode) else ["pid-consensus"]
-    for name in modes:
-        if name not in registry.names():
-            raise typer.BadParameter(f"--mode: unknown {name!r}; choose from {registry.names()}")
-    out_dir = Path(out) if out else None
-    rows = [evaluate_one(sc, m, out=out_dir, cameras=cameras, seconds=seconds, resolution=size,
-                         scene_file=scene, seed=seed, quiet=as_json)
-            for sc in scenarios for m in modes]
-    least: dict[str, float] = {}
-    if "dark-conduit" in scenarios and "pid-consensus" in modes:
-        from backend.evaluate.feasible import least_feasible_duty
-
-        least["dark-conduit"] = least_feasible_duty("dark-conduit", cameras=cameras,
-                                                    resolution=size, seed=seed)
-    checks = target_checks(rows, least_duty=least)
-    if as_json:
-        payload: dict = rows[0] if len(rows) == 1 else {"runs": rows}
-        if least:
-            payload = {**payload, "least_feasible_duty": least}
-        if checks:
-            payload = {**payload, "targets": checks}
-        typer.echo(json.dumps(payload, indent=2, default=str))
-    else:
-        typer.echo(format_table(rows))
-        if checks:
-            typer.echo("\nTargets:\n" + "\n".join(checks))
+    run_evaluate(EvaluateOptions(
+        scenarios=list(scenario or []), modes=list(mode or []), variants=list(variant or []),
+        matrix=matrix, compare=compare, scene=scene, cameras=cameras, seconds=seconds,
+        resolution=_resolution(resolution) if resolution is not None else None, seed=seed,
+        out=Path(out) if out else None, as_json=as_json))
 
 
 @app.command()
@@ -198,6 +181,13 @@ def calibrate(
     if camera not in config.camera_ids:
         raise typer.BadParameter(f"--camera: {camera!r} is not in the rig {config.camera_ids}")
     settings = load_settings()
+    from backend.instance_lock import InstanceLock, InstanceLocked
+
+    try:  # the service owns the devices and the database while it runs
+        lock = InstanceLock(settings.data_dir)
+    except InstanceLocked as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
 
     def show(done: int, total: int) -> None:
         bar = "#" * done + "." * (total - done)
@@ -218,6 +208,7 @@ def calibrate(
     engine = storage.open_database(settings.url()).engine
     cal = storage.add_calibration(engine, camera, kind, data, activate=True,
                                   notes="lightwell calibrate")
+    lock.release()
     typer.echo(f"stored {kind} calibration {cal.id} for {camera} (active) in {settings.url()}")
 
 

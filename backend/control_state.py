@@ -14,6 +14,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from controllers import registry
+from controllers.exposure import ExposureLimits
+from controllers.manual import ManualParams
 
 
 class ControlState(BaseModel):
@@ -46,10 +48,11 @@ def _first_error(exc: ValidationError, prefix: str = "") -> str:
 
 def updated_state(
     state: ControlState, update: Mapping[str, Any], cameras: Sequence[str],
-    params_for: str | None = None,
+    params_for: str | None = None, limits: ExposureLimits | None = None,
 ) -> ControlState:
     """``state`` with ``update`` applied; ``ValueError("field: why")`` on any bad value.
-    ``update["params"]`` are the parameters of ``params_for`` (default: the resulting mode)."""
+    ``update["params"]`` are the parameters of ``params_for`` (default: the resulting mode);
+    manual settings must lie within ``limits`` (the rig's operating limits) when given."""
     unknown = sorted(set(update) - set(UPDATABLE))
     if unknown:
         raise ValueError(f"{unknown[0]}: unknown field (allowed: {', '.join(UPDATABLE)})")
@@ -70,6 +73,11 @@ def updated_state(
             validated = registry.get(owner).Params.model_validate(merged)
         except ValidationError as exc:
             raise ValueError(_first_error(exc, "params")) from None
+        if limits is not None and isinstance(validated, ManualParams):
+            try:
+                validated.check_limits(limits)
+            except ValueError as exc:
+                raise ValueError(f"params.{exc}") from None
         data["params"] = {**state.params, owner: validated.model_dump(exclude_defaults=True)}
     try:
         new = ControlState.model_validate(data)

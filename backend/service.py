@@ -19,6 +19,7 @@ from backend.control_state import ControlState, updated_state
 from backend.hub import TelemetryHub
 from backend.rig import RigConfig
 from backend.settings import Settings
+from backend.state_file import load_state, save_state
 from backend.telemetry import (
     CalibrationResult,
     CameraSample,
@@ -75,16 +76,24 @@ class Service:
         self.writer = storage.BatchWriter(self._writer_engine, on_error=self._storage_error)
         self.storage_error: str | None = None
         self.hub = TelemetryHub()
-        self.state = rig.control
+        restored, refused = load_state(settings.data_dir, rig.control, rig.camera_ids,
+                                       rig.limits)
+        self.state = restored or rig.control
         self._lock = threading.Lock()
         self._control_listeners: list[ControlListener] = []
         self.run_id: int | None = None
         self.started_s = time.time()
         self._closers: list[Callable[[], None]] = []
-        self._last_control_event: tuple[tuple[str, ...], float] = ((), 0.0)
         self._last_diagnostic_t_s = -float("inf")
         self._closed = False
         self.hub.subscribe(self._store)
+        if restored is not None:
+            self._record_event("info", "control-restored",
+                               f"control state of the last session restored: mode "
+                               f"{restored.mode}, target {restored.target_brightness:g}")
+        elif refused is not None:
+            self._record_event("warning", "control-not-restored",
+                               f"saved control state refused, the rig's used: {refused}")
         for run_id in opened.aborted_run_ids:
             self._record_event("warning", "run-aborted",
                                f"run {run_id} was still running at the last shutdown: aborted")
@@ -103,19 +112,23 @@ class Service:
         """Validate and apply a partial control update; ValueError names a bad field.
         ``params_for``: the mode ``update["params"]`` belongs to (default: the active one)."""
         with self._lock:
-            new = updated_state(self.state, update, self.rig.camera_ids, params_for)
+            new = updated_state(self.state, update, self.rig.camera_ids, params_for,
+                                limits=self.rig.limits)
             self.state = new
             self.supervisor.send_state(new)
+            self._persist_state(new)
             listeners = list(self._control_listeners)
         for fn in listeners:
             fn(new)
-        # one event per burst of changes to the same fields (a dragged slider sends dozens)
-        now, fields = time.monotonic(), tuple(sorted(update))
-        if fields != self._last_control_event[0] or now - self._last_control_event[1] > 1.0:
-            self._record_event("info", "control", f"control changed: {list(fields)}",
-                               update={k: v for k, v in update.items() if k != "params"})
-        self._last_control_event = (fields, now)
+        shown = ", ".join(f"{k}={v!r}" for k, v in sorted(update.items()))
+        self._record_event("info", "control", f"control changed: {shown}", update=dict(update))
         return new
+
+    def _persist_state(self, state: ControlState) -> None:
+        try:
+            save_state(self.settings.data_dir, state)
+        except OSError as exc:  # a full disk must not stop control: say so, keep going
+            log.warning("control state not saved: %s", exc)
 
     def on_control_change(self, fn: ControlListener) -> Callable[[], None]:
         """Call ``fn(state)`` after every change; returns an unsubscribe (safe to call twice)."""

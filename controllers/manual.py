@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from pydantic import BaseModel, ConfigDict, Field
 
 from controllers.base import Controller
+from controllers.exposure import ExposureLimits
 from controllers.registry import register
 from controllers.types import CameraSettings, Decision, Observation
 
@@ -17,6 +18,17 @@ class ManualParams(BaseModel):
     exposure_us: float = Field(3000.0, gt=0, le=1e6)
     gain_db: float = Field(0.0, ge=0, le=48)
     duty: float = Field(0.0, ge=0, le=1)
+
+    def check_limits(self, limits: ExposureLimits) -> None:
+        """ValueError naming the field when a setting lies outside the rig's operating limits
+        (the cameras would clamp it silently, and the operator would read a value not in use)."""
+        for field, value, lo, hi, unit in (
+                ("exposure_us", self.exposure_us, limits.exposure_min_us,
+                 limits.exposure_max_us, "µs"),
+                ("gain_db", self.gain_db, limits.gain_min_db, limits.gain_max_db, "dB")):
+            if not lo <= value <= hi:
+                raise ValueError(f"{field}: {value:g} {unit} is outside this rig's limits "
+                                 f"{lo:g}..{hi:g} {unit}")
 
 
 @register

@@ -87,9 +87,10 @@ def samples(
 def events(service: ServiceDep, run_id: RunId = None,
            level: Literal["info", "warning", "error"] | None = None,
            t_start_s: TimeS = None, t_end_s: TimeS = None, limit: Limit = 1000,
-           offset: Offset = 0) -> list[dict[str, Any]]:
+           offset: Offset = 0, order: Literal["desc", "asc"] = "desc") -> list[dict[str, Any]]:
+    """Events, newest first (``order=asc``: oldest first); ``limit=N`` gives the latest N."""
     return storage.events(service.engine, run_id=run_id, level=level, t_start_s=t_start_s,
-                          t_end_s=t_end_s, limit=limit, offset=offset)
+                          t_end_s=t_end_s, limit=limit, offset=offset, order=order)
 
 
 @router.get("/diagnostics")

@@ -38,9 +38,10 @@ def _jsonable(value: Any) -> Any:
 
 def _select(engine: Engine, table: Any, columns: tuple[str, ...], where: list[Any],
             run_id: int | None, t_start_s: float | None, t_end_s: float | None, limit: int,
-            offset: int) -> list[dict[str, Any]]:
+            offset: int, order: str = "asc") -> list[dict[str, Any]]:
     """Rows of ``table`` meeting ``where`` and the run / time-range filters, ordered by ``t_s``
-    then id, one page; the common arguments are validated here."""
+    then id (``order`` "asc" oldest first, "desc" newest first), one page; the common
+    arguments are validated here."""
     run_id = v.optional_id("run_id", run_id)
     start, end = v.time_range(t_start_s, t_end_s)
     limit, offset = v.paging(limit, offset)
@@ -50,8 +51,10 @@ def _select(engine: Engine, table: Any, columns: tuple[str, ...], where: list[An
         where.append(table.t_s >= start)
     if end is not None:
         where.append(table.t_s <= end)
+    order = v.choice("order", order, ORDERS)
+    keys = (table.t_s, table.id) if order == "asc" else (table.t_s.desc(), table.id.desc())
     query = (select(*[getattr(table, c) for c in columns]).where(*where)
-             .order_by(table.t_s, table.id).limit(limit).offset(offset))
+             .order_by(*keys).limit(limit).offset(offset))
     with engine.connect() as conn:
         return [{c: _jsonable(row[i]) for i, c in enumerate(columns)}
                 for row in conn.execute(query)]
@@ -74,16 +77,19 @@ def samples(engine: Engine, kind: str, run_id: int | None = None, camera_id: str
 def events(engine: Engine, run_id: int | None = None, level: str | None = None,
            kind: str | None = None, t_start_s: float | None = None,
            t_end_s: float | None = None, limit: int = 1000,
-           offset: int = 0) -> list[dict[str, Any]]:
-    """Events matching the filters, ordered by ``t_s``."""
+           offset: int = 0, order: str = "desc") -> list[dict[str, Any]]:
+    """Events matching the filters, newest first by default (``order="asc"``: oldest first),
+    so that ``limit=N`` gives the latest N."""
     where = []
     if level is not None:
         where.append(Event.level == v.choice("level", level, EVENT_LEVELS))
     if kind is not None:
         where.append(Event.kind == v.text_field("kind", kind, max_len=64))
-    return _select(engine, Event, EVENT_COLUMNS, where, run_id, t_start_s, t_end_s, limit, offset)
+    return _select(engine, Event, EVENT_COLUMNS, where, run_id, t_start_s, t_end_s, limit, offset,
+                   order)
 
 
+ORDERS = ("asc", "desc")
 DIAGNOSTIC_COLUMNS: tuple[str, ...] = ("id", "run_id", "t_s", "ts_utc", "mode", "data")
 
 

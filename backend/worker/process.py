@@ -140,6 +140,6 @@ def worker_main(
             loop.close()
             hardware.close()
         finally:  # the last telemetry goes out whatever closing raised
-            outbox.put(Event(time.monotonic(), level="info", kind="worker-stop",
+            outbox.put(Event(time.time(), level="info", kind="worker-stop",  # wall clock
                              message="worker stopped: light off, cameras closed"))
             outbox.close()

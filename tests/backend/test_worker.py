@@ -79,6 +79,10 @@ def test_sigterm_shuts_down_cleanly(tmp_path):
     engine = storage.open_database(f"sqlite:///{tmp_path / 'lightwell.db'}").engine
     run = storage.list_runs(engine)[0]
     assert run.status == "completed" and run.ended_at is not None
-    kinds = [e["kind"] for e in storage.events(engine, limit=10000)]
-    assert "worker-stop" in kinds  # light off, cameras closed
+    events = storage.events(engine, limit=10000)
+    stops = [e for e in events if e["kind"] == "worker-stop"]
+    assert stops  # light off, cameras closed
+    start = next(e for e in events if e["kind"] == "run-start")
+    # stamped on the wall clock like every other event (not time.monotonic): after the run began
+    assert 0 <= stops[0]["t_s"] - start["t_s"] < 60
     assert "token" not in out.lower() or "LIGHTWELL_API_TOKEN" not in out
