@@ -21,6 +21,7 @@ from backend.api import (
     ws,
 )
 from backend.api.allow import AllowHeaderMiddleware
+from backend.api.docs import mount_offline_docs
 from backend.service import Service
 
 PREFIX = "/api/v1"
@@ -38,7 +39,9 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
             service.close()
 
     app = FastAPI(title="Lightwell", version="0.1.0", lifespan=lifespan,
-                  description="Consensus camera auto-adjustment for inspection robots.")
+                  description="Consensus camera auto-adjustment for inspection robots.",
+                  docs_url=None, redoc_url=None)
+    mount_offline_docs(app)
     app.state.service = service
     app.state.telemetry_encoder = ws.Encoder(service.hub)  # shared by every WebSocket client
     if service.settings.cors_origins:
