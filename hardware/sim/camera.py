@@ -49,6 +49,8 @@ from hardware.sim.sensor import (
 )
 
 BIT_DEPTHS: dict[str, int] = {fmt: bits for bits, fmt in PIXEL_FORMATS.items()}
+SEEN_LIGHT_FRAMES = 1 << 16
+"""How many delivered frames' LED output a camera remembers for :meth:`SimCamera.noiseless_raw`."""
 
 
 class SimCameraConfig(BaseModel):
@@ -127,6 +129,7 @@ class SimCamera(Camera):
         self._active = self.clamp(CameraSettings(config.exposure_us, config.gain_db))
         self._pending: list[tuple[int, CameraSettings]] = []
         self._last_index = -1
+        self._seen_light: dict[int, float] = {}  # LED output each delivered frame saw
         self._closed = False
         self.fault: str | None = None
 
@@ -168,10 +171,12 @@ class SimCamera(Camera):
         t_s = self.frame_time_s(index) + 0.5 * exposure_us * 1e-6
         return float(self._light_output(t_s))
 
-    def expected_dn(self, index: int, settings: CameraSettings) -> np.ndarray:
+    def expected_dn(self, index: int, settings: CameraSettings,
+                    light: float | None = None) -> np.ndarray:
         """Mean 12-bit DN (before noise and quantisation) of frame ``index``: float32 (h, w).
 
-        Includes the black level. The returned buffer is reused by the next render.
+        Includes the black level. ``light``: the LED's relative output (default: read now with
+        :meth:`light_at`). The returned buffer is reused by the next render.
         """
         s = self.clamp(settings)
         scene_t_s = index / self.config.fps  # the scene's own: its events, travel and turns
@@ -179,22 +184,23 @@ class SimCamera(Camera):
         exposure_s = s.exposure_us * 1e-6
         g = 10.0 ** (s.gain_db / 20.0)
         scale = exposure_s * sensor.sensitivity_e_per_lx_s * g * sensor.dn_per_e()
-        mu = self.view.render(scene_t_s, self.light_at(index, s.exposure_us), scale, exposure_s,
-                              self._ws.mu)
+        if light is None:
+            light = self.light_at(index, s.exposure_us)
+        mu = self.view.render(scene_t_s, light, scale, exposure_s, self._ws.mu)
         if self._black_dn > 0:
             cv2.add(mu, self._black_dn, dst=self._ws.mu)
             mu = self._ws.mu
         return mu
 
     def render_dn(self, index: int, settings: CameraSettings, reference: bool = False,
-                  clip: bool = True) -> np.ndarray:
+                  clip: bool = True, light: float | None = None) -> np.ndarray:
         """The 12-bit linear raw of frame ``index`` (uint16); a pure function of its inputs.
 
         ``reference=True`` uses the plain float64 implementation (returns a new array); the fast
         path returns a buffer reused by the next render.
         """
         s = self.clamp(settings)
-        mu = self.expected_dn(index, s)
+        mu = self.expected_dn(index, s, light)
         terms = None
         noise, sign = None, 1.0
         if self.config.sensor.noise:
@@ -204,11 +210,12 @@ class SimCamera(Camera):
             return to_dn_reference(mu, terms, noise, sign)
         return to_dn_fast(mu, terms, noise, sign, self._ws, clip=clip)
 
-    def render_raw(self, index: int, settings: CameraSettings) -> np.ndarray:
+    def render_raw(self, index: int, settings: CameraSettings,
+                   light: float | None = None) -> np.ndarray:
         """Frame ``index`` in the configured pixel format (a new array)."""
         if self._raw12:
-            return self.render_dn(index, settings).copy()
-        return self._output(self.render_dn(index, settings, clip=False))
+            return self.render_dn(index, settings, light=light).copy()
+        return self._output(self.render_dn(index, settings, clip=False, light=light))
 
     def _output(self, q: np.ndarray) -> np.ndarray:
         """12-bit values (unclipped, up to 65535) through the response: a new array."""
@@ -221,8 +228,13 @@ class SimCamera(Camera):
         level, vignetting, mismatch, fixed-pattern noise, bit depth, clipping) but without
         temporal noise: same dtype, shape and format as ``Frame.raw``. For evaluation; changes
         nothing in the camera (pending settings, last index, noise stream).
+
+        A delivered frame is re-rendered with the LED output it saw when it was grabbed (the
+        light may have changed since, even at the same instant of virtual time); any other
+        frame with the light as it reads now for that frame's time.
         """
-        q = to_dn_fast(self.expected_dn(index, settings), None, None, 1.0, self._ws,
+        light = self._seen_light.get(index)
+        q = to_dn_fast(self.expected_dn(index, settings, light), None, None, 1.0, self._ws,
                        clip=self._raw12)
         return q.copy() if self._raw12 else self._output(q)
 
@@ -260,7 +272,11 @@ class SimCamera(Camera):
         else:
             self.clock.advance_to(t_frame)
         settings = self.settings_for(index)
-        raw = self.render_raw(index, settings)
+        light = self.light_at(index, settings.exposure_us)
+        raw = self.render_raw(index, settings, light)
+        self._seen_light[index] = light
+        if len(self._seen_light) > SEEN_LIGHT_FRAMES:
+            del self._seen_light[next(iter(self._seen_light))]
         self._last_index = index
         return Frame(
             camera_id=self.camera_id,
