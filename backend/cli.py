@@ -25,13 +25,13 @@ def bench(
     list_only: bool = typer.Option(False, "--list", help="list the benchmark names"),
 ) -> None:
     """Run benchmarks and print medians (and the reference they were measured against)."""
-    from backend.bench.registry import all_benchmarks
+    from backend.bench.registry import all_benchmarks, declared_benchmarks
 
-    available = all_benchmarks()
     if list_only:
-        for name, (_, target) in available.items():
+        for name, target in declared_benchmarks().items():
             typer.echo(f"{name:32s} {target}")
         return
+    available = all_benchmarks()
     chosen = list(names) if names else list(available)
     unknown = [n for n in chosen if n not in available]
     if unknown:
@@ -145,6 +145,7 @@ def devices(
     except RigFileError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
+    typer.echo(f"{'DEVICE':12s} {'KIND':7s} {'BACKEND':10s} PARAMS")
     for row in describe(config):
         typer.echo(f"{row['device']:12s} {row['kind']:7s} {row['backend']:10s} {row['params']}")
     if check:

@@ -142,17 +142,21 @@ class RigFileError(ValueError):
     """A rig file that cannot be used; the message names the file and the key."""
 
 
-def _dotted(exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-    return f"{loc}: {err['msg']}"
+def _dotted(exc: ValidationError) -> list[str]:
+    """Every error of ``exc``, one ``key.path: why`` each (a rig file is fixed in one go)."""
+    return [f"{'.'.join(str(p) for p in err['loc']) or '(top level)'}: {err['msg']}"
+            for err in exc.errors()]
 
 
 def parse_rig(data: dict[str, Any], source: str = "rig") -> RigConfig:
     try:
         return RigConfig.model_validate(data)
     except ValidationError as exc:
-        raise RigFileError(f"{source}: {_dotted(exc)}") from None
+        errors = _dotted(exc)
+        if len(errors) == 1:
+            raise RigFileError(f"{source}: {errors[0]}") from None
+        listed = "\n".join(f"  {e}" for e in errors)
+        raise RigFileError(f"{source}: {len(errors)} errors:\n{listed}") from None
 
 
 def load_rig(path: str | Path) -> RigConfig:

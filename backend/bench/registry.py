@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
-
-import numpy as np
 
 
 @dataclass
@@ -73,6 +72,28 @@ def _load() -> None:
     _loaded = True
 
 
+def declared_benchmarks() -> dict[str, str]:
+    """Name → target of every ``@benchmark(...)`` in this package, read from the sources
+    without importing them (``lightwell bench --list`` in well under a second: importing the
+    benchmarks pulls in SQLAlchemy, SciPy and the whole service)."""
+    import ast
+    from pathlib import Path
+
+    found: dict[str, str] = {}
+    for path in sorted(Path(__file__).parent.glob("bench_*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                    and node.func.id == "benchmark" and node.args):
+                continue
+            name = ast.literal_eval(node.args[0])
+            target = next((ast.literal_eval(k.value) for k in node.keywords
+                           if k.arg == "target"), "")
+            if len(node.args) > 1:
+                target = ast.literal_eval(node.args[1])
+            found[name] = target
+    return dict(sorted(found.items()))
+
+
 def all_benchmarks() -> dict[str, tuple[BenchFn, str]]:
     _load()
     return dict(sorted(_benchmarks.items()))
@@ -87,4 +108,4 @@ def median_ms(fn: Callable[[], Any], repeats: int = 30, warmup: int = 3) -> floa
         start = time.perf_counter()
         fn()
         samples.append((time.perf_counter() - start) * 1e3)
-    return float(np.median(samples))
+    return float(statistics.median(samples))

@@ -58,3 +58,28 @@ def test_bench_lists_and_rejects_unknown():
                  "api-status-p99"):
         assert name in listing.output
     assert runner.invoke(app, ["bench", "no-such-bench"]).exit_code == 2
+
+
+def test_bench_list_reads_the_same_names_and_targets_the_benchmarks_register():
+    from backend.bench.registry import all_benchmarks, declared_benchmarks
+
+    registered = {name: target for name, (_, target) in all_benchmarks().items()}
+    assert declared_benchmarks() == registered
+
+
+def test_devices_prints_a_header(tmp_path):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(RIG)
+    r = CliRunner().invoke(app, ["devices", "--rig", str(rig)])
+    assert r.exit_code == 0, r.output
+    assert r.output.splitlines()[0].split() == ["DEVICE", "KIND", "BACKEND", "PARAMS"]
+
+
+def test_a_rig_files_errors_are_listed_all_at_once(tmp_path):
+    rig = tmp_path / "rig.toml"
+    rig.write_text('name = "t"\ngrab_timeout_s = -1\n[[cameras]]\nid = "cam0"\nbogus = 1\n'
+                   '[limits]\ngain_max_db = -3\n')
+    r = CliRunner().invoke(app, ["devices", "--rig", str(rig)])
+    assert r.exit_code == 2
+    for key in ("grab_timeout_s", "cameras.0.bogus", "limits.gain_max_db"):
+        assert key in r.output, r.output
