@@ -14,6 +14,10 @@
   (cam0) looks at, robot 1 m left of the axis (left and right walls at different distances).
 - ``hdr-panorama`` — a real radiance map (``StageEnvLatLong.hdr``), the robot turning at 20°/s;
   ``scene_file`` overrides the file.
+- ``memorial-emulated`` — real images: the emulated camera (hardware/emulated) serves any
+  exposure from the Memorial Church bracketed stack (``../shared/data/memorial``; ``scene_file``
+  names another stack folder); light off (×3/500) at 2 s, on at 4 s, a pan of 30 % of the width
+  from 6 s to 8 s. ``build_rig`` hands it to ``hardware.emulated.build_emulated_rig``.
 
 Radiance maps are read from :func:`scenes_dir`: ``$LIGHTWELL_SCENES_DIR``, or the maps shipped in
 ``hardware/sim/scenes`` (the built-in scenarios need only those). A
@@ -32,7 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hardware.sim.camera import SimCameraConfig
 from hardware.sim.clock import SimClock
-from hardware.sim.events import Event, LightSwitch
+from hardware.sim.events import Event, LightSwitch, Pan
 from hardware.sim.flicker import Flicker
 from hardware.sim.led import LedBar, default_heads
 from hardware.sim.led_timing import LedTiming
@@ -65,7 +69,7 @@ class Scenario(BaseModel):
     name: str
     description: str
     seconds: float = Field(gt=0)
-    scene_kind: Literal["conduit", "wall", "hdr"]
+    scene_kind: Literal["conduit", "wall", "hdr", "emulated"]
     scene_params: dict[str, Any] = Field(default_factory=dict)
     scene_file: str | None = None
     """For ``hdr`` scenes: a path, absolute or relative to :func:`scenes_dir`."""
@@ -90,6 +94,9 @@ class Scenario(BaseModel):
         return path if path.is_absolute() else scenes_dir() / path
 
     def make_scene(self, seed: int = 0, scene_file: str | Path | None = None) -> Scene:
+        if self.scene_kind == "emulated":
+            raise ValueError(f"{self.name}: an emulated scenario has no simulated scene; "
+                             "build_rig makes its cameras from the stack")
         params = dict(self.scene_params)
         if self.scene_kind == "conduit":
             return ConduitScene(seed=seed, events=list(self.events), **params)
@@ -161,6 +168,18 @@ SCENARIOS: dict[str, Scenario] = {
             has_light=False,
             lamp_lit=True,  # a stage lit by its lamps
         ),
+        Scenario(
+            name="memorial-emulated",
+            description="real images (Memorial stack, emulated camera): light off ×3/500 at 2 s, "
+                        "on at 4 s, pan at 6-8 s",
+            seconds=10.0,
+            scene_kind="emulated",
+            scene_file="memorial",  # a stack folder under the shared data folder
+            events=[LightSwitch(at_s=2.0, factor=3 / 500), LightSwitch(at_s=4.0, factor=500 / 3),
+                    Pan(at_s=6.0, duration_s=2.0, dx=0.3)],
+            exposure_us=3000.0,
+            has_light=False,
+        ),
     ]
 }
 
@@ -189,6 +208,12 @@ def build_rig(
     ``rig.scenario``.
     """
     sc = get_scenario(name)
+    if sc.scene_kind == "emulated":  # real images: the emulated camera's own rig
+        from hardware.emulated.rig import build_emulated_rig
+
+        return build_emulated_rig(scene_file, cameras=cameras, resolution=resolution,
+                                  seed=seed, variant=variant, scenario=name,
+                                  real_time=real_time, start_s=start_s)
     if not 1 <= cameras <= 16:
         raise ValueError(f"cameras must be within 1..16, got {cameras}")
     var = variant if variant is not None else CameraVariant()

@@ -1,0 +1,209 @@
+"""``build_emulated_rig``: the cameras of an emulated scenario on one stack and one clock.
+
+Several cameras see different windows of the same stack image, side by side; there is no LED
+(``light`` is None: the stack's light cannot be dimmed). The stack folder defaults to the
+scenario's own (``memorial`` under the shared data folder); any folder of bracketed images and a
+times file can replace it (``lightwell evaluate --stack DIR``). A stack's options (crop,
+calibration) come from :data:`KNOWN_STACKS` when the folder is one of them, otherwise the
+defaults of :class:`~hardware.emulated.options.StackOptions` (or the ``options`` given).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from controllers.crf import ResponseCurve
+from controllers.types import CameraSettings
+from hardware.base import Frame
+from hardware.emulated.calibration import calibrate_stack
+from hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
+from hardware.emulated.expose import SensorNoise
+from hardware.emulated.options import MEMORIAL_OPTIONS, StackOptions
+from hardware.emulated.radiance import StackRadiance
+from hardware.emulated.scene import EmulatedScene, layout_windows
+from hardware.emulated.stack import BracketStack, StackError, load_stack
+from hardware.sim.clock import SimClock
+from hardware.sim.scenarios import Scenario, get_scenario
+from hardware.sim.variant import CameraVariant, mismatch_factors
+
+KNOWN_STACKS: dict[str, StackOptions] = {"memorial": MEMORIAL_OPTIONS}
+"""Options of the stacks in the shared data folder, by folder name under it."""
+
+DEFAULT_SCENARIO = "memorial-emulated"
+
+
+def data_dir() -> Path:
+    """The shared real-data folder: ``$LIGHTWELL_DATA_DIR`` or ``<project>/../shared/data``."""
+    env = os.environ.get("LIGHTWELL_DATA_DIR")
+    if env:
+        return Path(env).expanduser()
+    return Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+def default_stack_dir(scenario: str = DEFAULT_SCENARIO) -> Path:
+    """The scenario's own stack folder (its ``scene_file``, relative to the data folder)."""
+    sc = get_scenario(scenario)
+    path = Path(sc.scene_file or "memorial")
+    return path if path.is_absolute() else data_dir() / path
+
+
+def options_for(folder: Path) -> StackOptions:
+    """:data:`KNOWN_STACKS` options when ``folder`` is that stack of the data folder."""
+    for name, opts in KNOWN_STACKS.items():
+        known = data_dir() / name
+        if known.is_dir() and folder.is_dir() and folder.resolve() == known.resolve():
+            return opts
+    return StackOptions()
+
+
+def auto_exposure_scale(stack: BracketStack, start: CameraSettings, brightness: float) -> float:
+    """Stack seconds per camera µs such that the camera, at ``start``, sees the stack image
+    whose mean luma is nearest ``brightness``."""
+    means = [float(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).mean()) for img in stack.images]
+    k = int(np.argmin([abs(m - brightness) for m in means]))
+    return stack.exposure_times_s[k] / start.exposure_value_us
+
+
+def unsupported_variant_fields(variant: CameraVariant | None,
+                               scenario: Scenario | None = None) -> list[str]:
+    """Fields of ``variant`` the emulated camera cannot apply (set to non-defaults).
+
+    The response is the stack's own (calibrated) and the lens falloff is in its images, so
+    ``responses`` and ``vignetting`` must keep their defaults; flicker only concerns lamp-lit
+    scenarios (none emulated so far); the LED fields are moot: an emulated rig has no LED.
+    """
+    if variant is None:
+        return []
+    neutral = CameraVariant()
+    bad = [name for name in ("responses", "vignetting")
+           if getattr(variant, name) != getattr(neutral, name)]
+    if scenario is not None and scenario.lamp_lit and variant.flicker_depth > 0:
+        bad.append("flicker_depth")
+    return bad
+
+
+@dataclass
+class EmulatedRig:
+    """Emulated cameras on one stack and one clock (the shape of a SimRig, without LED)."""
+
+    scenario: Scenario
+    stack: BracketStack
+    curve: ResponseCurve
+    cameras: list[EmulatedCamera]
+    clock: SimClock
+    lights: list[Any] = field(default_factory=list)
+    seed: int = 0
+    variant: CameraVariant = field(default_factory=CameraVariant)
+
+    @property
+    def light(self) -> None:
+        """No LED: an emulated scene's light is the stack's."""
+        return None
+
+    def attach_light(self, source: Any) -> None:
+        """Keep a duty source a rig file adds (e.g. a simulated Talon); it lights nothing."""
+        self.lights.append(source)
+
+    def camera(self, camera_id: str) -> EmulatedCamera:
+        for cam in self.cameras:
+            if cam.camera_id == camera_id:
+                return cam
+        raise KeyError(f"no camera {camera_id!r}; have {[c.camera_id for c in self.cameras]}")
+
+    def grab_all(self, timeout_s: float = 1.0) -> dict[str, Frame]:
+        return {cam.camera_id: cam.grab(timeout_s) for cam in self.cameras}
+
+    def close(self) -> None:
+        for cam in self.cameras:
+            cam.close()
+
+    def __enter__(self) -> EmulatedRig:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _resolve_folder(stack_dir: str | Path | None, scenario: str) -> Path:
+    if stack_dir is not None:
+        folder = Path(stack_dir)
+        if not folder.is_dir():
+            raise StackError(f"--stack {folder}: no such folder")
+        return folder
+    folder = default_stack_dir(scenario)
+    if not folder.is_dir():
+        raise StackError(f"{scenario}: its stack folder {folder} is not here; pass --stack DIR "
+                         "(a folder of bracketed images and a times file such as "
+                         "shutter_times.txt), or set LIGHTWELL_DATA_DIR")
+    return folder
+
+
+def build_emulated_rig(
+    stack_dir: str | Path | None = None,
+    *,
+    cameras: int = 4,
+    resolution: tuple[int, int] = (400, 276),
+    seed: int = 0,
+    variant: CameraVariant | None = None,
+    scenario: str = DEFAULT_SCENARIO,
+    options: StackOptions | None = None,
+    noise: SensorNoise | None = None,
+    real_time: bool = False,
+    start_s: float = 0.0,
+) -> EmulatedRig:
+    """Cameras of the emulated ``scenario`` on the stack in ``stack_dir`` (default: its own).
+
+    ``resolution`` is (width, height) of each camera, both even. ``variant`` may change fps,
+    control delay, bit depth, per-camera sensitivity (``gain_mismatch``, drawn as the
+    simulator draws it), black level and fixed-pattern noise; fields it cannot apply raise
+    ValueError (:func:`unsupported_variant_fields`). The rig keeps the variant as
+    ``rig.variant`` and the scenario as the variant made it (fps, delay) as ``rig.scenario``.
+    """
+    sc = get_scenario(scenario)
+    if sc.scene_kind != "emulated":
+        raise ValueError(f"{scenario}: not an emulated scenario (scene_kind {sc.scene_kind!r})")
+    if not 1 <= cameras <= 16:
+        raise ValueError(f"cameras must be within 1..16, got {cameras}")
+    var = variant if variant is not None else CameraVariant()
+    if not isinstance(var, CameraVariant):
+        raise TypeError(f"variant must be a CameraVariant, got {type(var).__name__}")
+    bad = unsupported_variant_fields(var, sc)
+    if bad:
+        raise ValueError(f"variant {var.name!r}: the emulated camera cannot apply {bad} (a real "
+                         "stack has its own response and lens)")
+    sc = sc.model_copy(update={
+        "fps": var.fps if var.fps is not None else sc.fps,
+        "control_delay_frames": (var.control_delay_frames if var.control_delay_frames is not None
+                                 else sc.control_delay_frames)})
+    width, height = (int(v) for v in resolution)
+    folder = _resolve_folder(stack_dir, scenario)
+    opts = options if options is not None else options_for(folder)
+    stack = load_stack(folder, crop=opts.crop, times_file=opts.times_file)
+    curve = calibrate_stack(stack, opts.calibration)
+    radiance = StackRadiance(stack, curve, usable_min=opts.calibration.reliable_min,
+                             usable_max=opts.calibration.reliable_max)
+    start = CameraSettings(sc.exposure_us, sc.gain_db)
+    scale = opts.exposure_scale_s_per_us or auto_exposure_scale(stack, start,
+                                                                opts.start_brightness)
+    windows = layout_windows(stack.shape, cameras, width / height, opts.window_scale)
+    scene = EmulatedScene(sc.events)
+    clock = SimClock(real_time=real_time, start_s=start_s)
+    factors = mismatch_factors(seed, cameras, var.gain_mismatch)
+    cams = []
+    for i, window in enumerate(windows):
+        cam_seed = int(np.random.SeedSequence([int(seed), i]).generate_state(1)[0])
+        config = EmulatedCameraConfig(
+            camera_id=f"cam{i}", width=width, height=height, fps=sc.fps,
+            control_delay_frames=sc.control_delay_frames, exposure_us=sc.exposure_us,
+            gain_db=sc.gain_db, exposure_scale_s_per_us=scale, sensitivity=factors[i],
+            bit_depth=var.bit_depth, black_level=var.black_level, fpn_pct=var.fpn_pct,
+            noise=noise or SensorNoise())
+        cams.append(EmulatedCamera(config, radiance, window, scene=scene, clock=clock,
+                                   seed=cam_seed))
+    return EmulatedRig(sc, stack, curve, cams, clock, seed=int(seed), variant=var)
