@@ -20,6 +20,7 @@ from backend.hub import TelemetryHub
 from backend.rig import RigConfig
 from backend.settings import Settings
 from backend.state_file import load_state, save_state
+from backend.storage.retention import Pruner, RetentionPolicy
 from backend.telemetry import (
     CalibrationResult,
     CameraSample,
@@ -74,6 +75,8 @@ class Service:
             storage.create_db(settings.url(), busy_timeout_ms=WRITER_BUSY_TIMEOUT_MS)
             if storage.is_sqlite(self.engine) else self.engine)
         self.writer = storage.BatchWriter(self._writer_engine, on_error=self._storage_error)
+        self.pruner = Pruner(self.engine, RetentionPolicy(settings.retention_idle_s,
+                                                          settings.retention_run_days))
         self.storage_error: str | None = None
         self.hub = TelemetryHub()
         restored, refused = load_state(settings.data_dir, rig.control, rig.camera_ids,
@@ -330,6 +333,7 @@ class Service:
         if self.run_id is not None:
             with contextlib.suppress(storage.StorageError):
                 self.stop_run("completed")
+        self.pruner.stop()
         self.writer.close()
         if self._writer_engine is not self.engine:
             self._writer_engine.dispose()

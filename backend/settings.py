@@ -29,8 +29,12 @@ class Settings(BaseSettings):
         description="closed by default; comma-separated or a JSON list of http(s) origins")
     heartbeat_timeout_s: float = Field(1.0, gt=0, le=60)
     dashboard: bool = True
+    retention_idle_s: float = Field(
+        900.0, ge=0, description="samples outside any run are kept this long (s)")
+    retention_run_days: float | None = Field(
+        None, gt=0, description="samples of runs are kept this long (days); unset: kept")
 
-    @field_validator("database_url", "rig", mode="before")
+    @field_validator("database_url", "rig", "retention_run_days", mode="before")
     @classmethod
     def _empty_is_unset(cls, value: object) -> object:
         return None if value == "" else value

@@ -75,3 +75,36 @@ def bench_storage_write() -> BenchResult:
         "put_median_us": round(float(np.median(put_ns)) / 1e3, 2),
         "put_p99_us": round(float(np.percentile(put_ns, 99)) / 1e3, 2),
     })
+
+
+@benchmark("storage-size-24h", target="bounded: idle 24 h = the retention window only")
+def bench_storage_size_24h() -> BenchResult:
+    """The database size the rig's 4 × 30 Hz produce: one hour of samples written to a real
+    SQLite file (in a run), measured, then extrapolated to 24 h in a run (size is linear in
+    rows), and 24 h idle under the default retention (only the last ``idle_s`` is kept)."""
+    from backend.storage.retention import RetentionPolicy
+
+    hour_frames = int(RATE_HZ * 3600)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.db"
+        engine = open_database(f"sqlite:///{path}").engine
+        run = start_run(engine, "bench", "pid-consensus", 64.0, {}, {})
+        writer = BatchWriter(engine, capacity=hour_frames * (CAMERAS + 1) + 1)
+        start = time.perf_counter()
+        for chunk in range(0, hour_frames, 9000):
+            for r in _records(run.id, min(9000, hour_frames - chunk), t0_s=chunk / RATE_HZ):
+                writer.put(r)
+            writer.flush()
+        elapsed_s = time.perf_counter() - start
+        writer.close()
+        with engine.begin() as conn:
+            conn.exec_driver_sql("PRAGMA wal_checkpoint(TRUNCATE)")
+        engine.dispose()
+        hour_mb = path.stat().st_size / 2**20
+    idle_s = RetentionPolicy().idle_s
+    return BenchResult(median_ms=elapsed_s * 1e3, extra={
+        "mb_per_hour": round(hour_mb, 1),
+        "mb_24h_in_a_run": round(hour_mb * 24, 0),
+        "mb_24h_idle_default_retention": round(hour_mb * idle_s / 3600.0, 1),
+        "idle_window_s": idle_s,
+    })

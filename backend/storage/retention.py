@@ -1,0 +1,77 @@
+"""Retention: what keeps the database bounded when the service runs for days.
+
+Samples (camera, light, diagnostics) recorded outside any run (``run_id`` NULL) are kept for
+``idle_s`` (the last minutes, for troubleshooting), then deleted; samples of runs are kept for
+``run_days`` when that is set (default: until the operator deletes them). Events are kept: they
+are few. :class:`Pruner` runs :func:`prune` every ``every_s`` on its own thread, deleting in
+chunks so that each write transaction stays short beside the batched writer.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+from sqlalchemy import Engine, delete, select
+from sqlalchemy.exc import SQLAlchemyError
+
+from backend.storage.models import CameraSample, Diagnostic, LightSample
+
+log = logging.getLogger(__name__)
+
+TABLES = (CameraSample, LightSample, Diagnostic)
+CHUNK_ROWS = 20_000
+
+
+@dataclass(frozen=True)
+class RetentionPolicy:
+    idle_s: float = 900.0
+    """How long samples recorded outside any run are kept."""
+    run_days: float | None = None
+    """How long samples of runs are kept (None: until deleted)."""
+
+
+def prune(engine: Engine, now_s: float, policy: RetentionPolicy) -> int:
+    """Delete the samples ``policy`` no longer keeps at rig time ``now_s``; rows deleted."""
+    deleted = 0
+    for table in TABLES:
+        conditions = [(table.run_id.is_(None), now_s - policy.idle_s)]  # type: ignore[union-attr]
+        if policy.run_days is not None:
+            conditions.append((table.run_id.is_not(None),  # type: ignore[union-attr]
+                               now_s - policy.run_days * 86400.0))
+        for which, before_s in conditions:
+            while True:
+                ids = select(table.id).where(which, table.t_s < before_s).limit(CHUNK_ROWS)
+                with engine.begin() as conn:
+                    n = conn.execute(delete(table).where(table.id.in_(ids))).rowcount or 0
+                deleted += n
+                if n < CHUNK_ROWS:
+                    break
+    return deleted
+
+
+class Pruner:
+    """:func:`prune` every ``every_s`` seconds on a daemon thread; :meth:`stop` ends it."""
+
+    def __init__(self, engine: Engine, policy: RetentionPolicy, every_s: float = 60.0) -> None:
+        self.engine, self.policy, self.every_s = engine, policy, every_s
+        self.deleted = 0
+        self.last_error: str | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="retention", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.every_s):
+            try:
+                self.deleted += prune(self.engine, time.time(), self.policy)
+                self.last_error = None
+            except SQLAlchemyError as exc:  # a locked or full database: try again next time
+                self.last_error = str(exc).splitlines()[0]
+                log.warning("retention: %s", self.last_error)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10.0)
