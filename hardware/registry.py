@@ -1,6 +1,7 @@
 """Backends by name, imported lazily, each with a validated parameter model.
 
-Cameras: ``sim`` (a camera of the simulated rig) and ``aravis`` (GigE Vision by IP). Lights:
+Cameras: ``sim`` (a camera of the simulated rig), ``emulated`` (any exposure served from a real
+bracketed stack, hardware/emulated) and ``aravis`` (GigE Vision by IP). Lights:
 ``sim`` (the simulated LED driver) and ``talon-srx`` (a CTRE Talon SRX over CAN). As python-can
 does with its interfaces, a backend's module is imported only when the backend is used, so a
 missing optional dependency (PyGObject for Aravis) only matters to the rigs that need it, and
@@ -49,6 +50,9 @@ class Backend:
 _BACKENDS = {
     ("camera", "sim"): Backend("camera", "sim", "hardware.sim.camera:SimCamera",
                                "hardware.sim.camera:SimCameraConfig", "numpy and opencv"),
+    ("camera", "emulated"): Backend(
+        "camera", "emulated", "hardware.emulated.params:open_camera",
+        "hardware.emulated.params:EmulatedParams", "numpy and opencv"),
     ("camera", "aravis"): Backend(
         "camera", "aravis", "hardware.aravis:open_camera", "hardware.aravis.params:AravisParams",
         "Aravis and PyGObject: apt-get install libaravis-0.8-0 gir1.2-aravis-0.8 "

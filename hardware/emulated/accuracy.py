@@ -13,7 +13,11 @@ at the stack's own resolution. It is compared with the real capture j over every
 - ``rmse_all_pct``: over every value not clipped in the target, including those clipped in the
   source, which the emulator fills from the nearest unclipped image;
 - ``rmse_plain_pct``: plain Eq. 4 from the source alone (controllers.synthesis, no filling), on
-  the same values as ``rmse_all_pct``: what the filling gains.
+  the same values as ``rmse_all_pct``: what the filling gains;
+- ``rmse_floor_pct``: not an emulator but a bound for any per-level mapping of this source: the
+  mean of the *target* over the values of each source level and channel, fitted on the target
+  itself, on the values of ``rmse_pct``. What it leaves is the stacks' own grain, flare and
+  registration, which no pointwise synthesis from one capture removes.
 
 Run ``python -m hardware.emulated.accuracy [STACK_DIR]`` (default: the Memorial stack).
 """
@@ -54,6 +58,7 @@ class PairError:
     rmse_all_pct: float
     values_all: int
     rmse_plain_pct: float
+    rmse_floor_pct: float
 
 
 def _rmse_pct(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
@@ -61,6 +66,19 @@ def _rmse_pct(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
         return math.nan
     d = (a.astype(np.float64) - b.astype(np.float64))[mask]
     return float(np.sqrt(np.mean(d * d)) / 255.0 * 100.0)
+
+
+def _floor_rmse_pct(source: np.ndarray, target: np.ndarray, mask: np.ndarray) -> float:
+    total, count = 0.0, 0
+    for c in range(3):
+        s = source[..., c][mask[..., c]]
+        t = target[..., c][mask[..., c]].astype(np.float64)
+        if s.size == 0:
+            continue
+        mean = np.bincount(s, t, 256) / np.maximum(np.bincount(s, None, 256), 1)
+        total += float(((mean[s] - t) ** 2).sum())
+        count += s.size
+    return math.sqrt(total / count) / 255.0 * 100.0 if count else math.nan
 
 
 def pair_errors(stack: BracketStack, options: StackOptions | None = None, *,
@@ -98,7 +116,8 @@ def pair_errors(stack: BracketStack, options: StackOptions | None = None, *,
                 rmse_pct=_rmse_pct(emulated, real, both), values=int(both.sum()),
                 rmse_all_pct=_rmse_pct(emulated, real, target_ok),
                 values_all=int(target_ok.sum()),
-                rmse_plain_pct=_rmse_pct(plain, real, target_ok)))
+                rmse_plain_pct=_rmse_pct(plain, real, target_ok),
+                rmse_floor_pct=_floor_rmse_pct(source, real, both)))
     return out
 
 
@@ -112,6 +131,7 @@ class Summary:
     median_rmse_all_pct: float
     worst_rmse_all_pct: float
     median_rmse_plain_pct: float
+    median_rmse_floor_pct: float
 
 
 def summarize(errors: list[PairError]) -> list[Summary]:
@@ -126,7 +146,8 @@ def summarize(errors: list[PairError]) -> list[Summary]:
             direction, len(sel), float(np.median([e.rmse_pct for e in sel])), worst.rmse_pct,
             worst.target, float(np.median([e.rmse_all_pct for e in sel])),
             float(max(e.rmse_all_pct for e in sel)),
-            float(np.median([e.rmse_plain_pct for e in sel]))))
+            float(np.median([e.rmse_plain_pct for e in sel])),
+            float(np.median([e.rmse_floor_pct for e in sel]))))
     return rows
 
 
@@ -153,16 +174,17 @@ def main(argv: list[str] | None = None) -> int:
                           "summary": [asdict(r) for r in rows]}, indent=2))
         return 0
     print(f"{folder}: {len(stack)} images, crop {stack.crop}")
-    print("target  t_s        from   source_t_s  rmse%   values   rmse_all%  plain%")
+    print("target  t_s        from   source_t_s  rmse%   values   rmse_all%  plain%  floor%")
     for e in errors:
         print(f"{e.target:6d}  {e.target_time_s:<9.5g}  {e.direction:5s}  "
               f"{e.source_time_s:<10.5g}  {e.rmse_pct:5.2f}  {e.values:7d}  "
-              f"{e.rmse_all_pct:8.2f}  {e.rmse_plain_pct:6.2f}")
+              f"{e.rmse_all_pct:8.2f}  {e.rmse_plain_pct:6.2f}  {e.rmse_floor_pct:6.2f}")
     for r in rows:
         print(f"{r.direction}: {r.pairs} targets, RMSE median {r.median_rmse_pct:.2f} %, worst "
               f"{r.worst_rmse_pct:.2f} % (target {r.worst_target}); with source-clipped values "
               f"median {r.median_rmse_all_pct:.2f} % (plain Eq. 4: "
-              f"{r.median_rmse_plain_pct:.2f} %), worst {r.worst_rmse_all_pct:.2f} %")
+              f"{r.median_rmse_plain_pct:.2f} %), worst {r.worst_rmse_all_pct:.2f} %; per-level "
+              f"floor median {r.median_rmse_floor_pct:.2f} %")
     return 0
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +69,27 @@ def auto_exposure_scale(stack: BracketStack, start: CameraSettings, brightness: 
     means = [float(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY).mean()) for img in stack.images]
     k = int(np.argmin([abs(m - brightness) for m in means]))
     return stack.exposure_times_s[k] / start.exposure_value_us
+
+
+def load_calibrated(folder: Path, options: StackOptions
+                    ) -> tuple[BracketStack, ResponseCurve, StackRadiance]:
+    """The stack in ``folder``, its calibrated response and its irradiance estimates.
+
+    Cached (by folder and options): rigs built again on the same stack, as an evaluation
+    matrix does, share them (they are read-only once built).
+    """
+    return _load_calibrated(str(folder.resolve()), options.model_dump_json())
+
+
+@lru_cache(maxsize=4)
+def _load_calibrated(folder: str, options_json: str
+                     ) -> tuple[BracketStack, ResponseCurve, StackRadiance]:
+    opts = StackOptions.model_validate_json(options_json)
+    stack = load_stack(folder, crop=opts.crop, times_file=opts.times_file)
+    curve = calibrate_stack(stack, opts.calibration)
+    radiance = StackRadiance(stack, curve, usable_min=opts.calibration.reliable_min,
+                             usable_max=opts.calibration.reliable_max)
+    return stack, curve, radiance
 
 
 def unsupported_variant_fields(variant: CameraVariant | None,
@@ -184,10 +206,7 @@ def build_emulated_rig(
     width, height = (int(v) for v in resolution)
     folder = _resolve_folder(stack_dir, scenario)
     opts = options if options is not None else options_for(folder)
-    stack = load_stack(folder, crop=opts.crop, times_file=opts.times_file)
-    curve = calibrate_stack(stack, opts.calibration)
-    radiance = StackRadiance(stack, curve, usable_min=opts.calibration.reliable_min,
-                             usable_max=opts.calibration.reliable_max)
+    stack, curve, radiance = load_calibrated(folder, opts)
     start = CameraSettings(sc.exposure_us, sc.gain_db)
     scale = opts.exposure_scale_s_per_us or auto_exposure_scale(stack, start,
                                                                 opts.start_brightness)

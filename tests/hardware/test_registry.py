@@ -7,7 +7,7 @@ from hardware.base import HardwareError, MissingDependency
 
 
 def test_names():
-    assert registry.names("camera") == ["aravis", "sim"]
+    assert registry.names("camera") == ["aravis", "emulated", "sim"]
     assert registry.names("light") == ["sim", "talon-srx"]
     with pytest.raises(HardwareError, match=r"unknown camera backend 'usb'.*aravis"):
         registry.get("camera", "usb")
