@@ -2,10 +2,10 @@
 
 All functions take a single-channel image: 8-bit (``uint8``, levels 0..255) or 16-bit
 (``uint16``, full scale 0..65535, reported on the 0..255 scale). 16-bit data that uses fewer bits
-(a 12-bit sensor in a 16-bit container) must be shifted to full scale by the caller
-(``raw << 4``). Any single-channel image works: luma from :func:`luma_from_bayer`, or the raw
-RGGB mosaic itself (the sampling in :func:`brightness` is chosen so that it sees all four Bayer
-channels in proportion).
+(a 12-bit sensor in a 16-bit container) is brought to 8 bits with its true depth first
+(:func:`to_8bit`, or ``bit_depth`` of :func:`luma_from_bayer`). Any single-channel image works:
+luma from :func:`luma_from_bayer`, or the raw RGGB mosaic itself (the sampling in
+:func:`brightness` is chosen so that it sees all four Bayer channels in proportion).
 
 Bad input (not an array, wrong dtype, not 2-D, empty) raises ``ValueError`` naming the problem.
 """
@@ -205,14 +205,38 @@ def saturation_fractions(image: np.ndarray, low: int = 2, high: int = 253) -> tu
     return float(hist[: low + 1].sum()) / n, float(hist[high:].sum()) / n
 
 
-def luma_from_bayer(raw: np.ndarray, max_side: int | None = None) -> np.ndarray:
+def full_scale(dtype: np.dtype, bit_depth: int | None = None) -> float:
+    """The largest level of an image of ``dtype`` holding ``bit_depth`` significant bits
+    (None: the dtype's own range, 255 or 65535)."""
+    if bit_depth is None:
+        return 255.0 if dtype == np.uint8 else _FULL_SCALE_16
+    limit = 8 if dtype == np.uint8 else 16
+    if not 1 <= bit_depth <= limit:
+        raise ValueError(f"bit_depth must be within 1..{limit} for {np.dtype(dtype).name}, "
+                         f"got {bit_depth}")
+    return float(2**bit_depth - 1)
+
+
+def to_8bit(image: np.ndarray, bit_depth: int | None = None) -> np.ndarray:
+    """``image`` on the 0..255 scale: a ``bit_depth``-bit image's full scale maps to 255
+    (rounded, saturating); uint8 input at 8 bits is returned as it is."""
+    image = _check_image(image)
+    top = full_scale(image.dtype, bit_depth)
+    if image.dtype == np.uint8 and top == 255.0:
+        return image
+    return cv2.convertScaleAbs(image, alpha=255.0 / top)
+
+
+def luma_from_bayer(raw: np.ndarray, max_side: int | None = None,
+                    bit_depth: int | None = None) -> np.ndarray:
     """8-bit luma from an RGGB Bayer mosaic by binning whole 2×2 cells: (R + G1 + G2 + B) / 4.
 
     The binning factor k is the smallest even number for which the result's longer side is at
     most ``max_side`` (k = 2 without a limit): one ``cv2.resize`` INTER_AREA at exactly 1/k
     averages k/2 × k/2 whole Bayer cells per output pixel, so every output pixel sees R, G and B
-    in the same proportion (the rows and columns that do not fill a block are cropped). 16-bit
-    input is scaled from 0..65535 to 0..255 (rounded, saturating).
+    in the same proportion (the rows and columns that do not fill a block are cropped). uint16
+    input is scaled from its full scale — ``2**bit_depth - 1`` (a 12-bit sensor: 4095), 65535
+    when ``bit_depth`` is None — to 0..255 (rounded, saturating).
     """
     raw = _check_image(raw, name="raw")
     height, width = raw.shape
@@ -227,6 +251,4 @@ def luma_from_bayer(raw: np.ndarray, max_side: int | None = None) -> np.ndarray:
     h, w = height // k * k, width // k * k
     block = raw if (h, w) == (height, width) else raw[:h, :w]
     luma = cv2.resize(block, (w // k, h // k), interpolation=cv2.INTER_AREA)
-    if luma.dtype == np.uint16:
-        luma = cv2.convertScaleAbs(luma, alpha=255.0 / _FULL_SCALE_16)
-    return luma
+    return to_8bit(luma, bit_depth)

@@ -293,7 +293,7 @@ def _binned_medians(values: np.ndarray, distance_mm: np.ndarray, n_bins: int, ma
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Median distance and median value per radial bin (bins with no samples are dropped)."""
     d = distance_mm.ravel()
-    v = values.ravel().astype(np.int64)
+    v = np.minimum(values.ravel(), max_level).astype(np.int64)  # above full scale: clipped
     d_max = float(d.max())
     index = np.minimum((d / d_max * n_bins).astype(np.int64), n_bins - 1)
     levels = max_level + 1
@@ -312,19 +312,23 @@ def _binned_medians(values: np.ndarray, distance_mm: np.ndarray, n_bins: int, ma
 
 
 def calibrate_flat_field(raw: np.ndarray, pixel_pitch_mm: float = PIXEL_PITCH_MM,
-                         n_bins: int = 64, degree: int = 5) -> VignetteModel:
+                         n_bins: int = 64, degree: int = 5,
+                         bit_depth: int | None = None) -> VignetteModel:
     """Per-channel falloff curves from a raw RGGB image of a uniformly lit flat target.
 
     For each of R, G1, G2, B: the channel's samples are binned by their distance d (Eq. 4) into
     ``n_bins`` rings, the median value of each ring is taken, a degree-``degree`` polynomial is
     fitted to (median ring distance, ring median) (Eq. 3), and the curve is normalised by its
     value at the centre, so B(0) = 1 for every channel (white balance is left alone).
-    The flat field must not be saturated anywhere nor too dark (centre ≥ 5 % of full scale).
+    The flat field must not be saturated anywhere nor too dark (centre ≥ 5 % of full scale);
+    full scale is ``2**bit_depth - 1`` (a 12-bit sensor's 4095), the dtype's when None.
     """
     raw = _check_raw(raw)
     if not degree + 1 <= n_bins <= 1024:
         raise ValueError(f"n_bins must be in {degree + 1}..1024, got {n_bins}")
-    max_level = _MAX_LEVEL[raw.dtype]
+    max_level = _MAX_LEVEL[raw.dtype] if bit_depth is None else 2**int(bit_depth) - 1
+    if not 1 <= max_level <= _MAX_LEVEL[raw.dtype]:
+        raise ValueError(f"bit_depth {bit_depth} does not fit a {raw.dtype} image")
     d = radial_distance_mm(raw.shape, pixel_pitch_mm)
     curves: dict[str, FalloffCurve] = {}
     for channel, (dy, dx) in CHANNELS.items():

@@ -6,6 +6,7 @@ the rig file (see :mod:`hardware.registry`); the simulator is a backend like the
 
 from __future__ import annotations
 
+import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from types import TracebackType
@@ -60,6 +61,22 @@ class Frame:
     @property
     def settings(self) -> CameraSettings:
         return CameraSettings(self.exposure_us, self.gain_db)
+
+    @property
+    def bit_depth(self) -> int:
+        """Significant bits per pixel, from the pixel format (``BayerRG12`` → 12): a 12-bit
+        frame holds 0..4095 in its uint16 array, not 0..65535."""
+        return pixel_format_bit_depth(self.pixel_format)
+
+
+def pixel_format_bit_depth(pixel_format: str) -> int:
+    """Bits per pixel of a GenICam (PFNC) pixel format name: ``Mono8`` 8, ``BayerRG12`` and
+    ``BayerRG12p`` 12, ``BayerRG16`` 16; ValueError naming the format otherwise."""
+    match = re.fullmatch(r"(?:Mono|Bayer(?:RG|GR|GB|BG))(8|10|12|14|16)(?:p|Packed)?",
+                         pixel_format)
+    if match is None:
+        raise ValueError(f"pixel_format: cannot tell the bit depth of {pixel_format!r}")
+    return int(match.group(1))
 
 
 class Camera(ABC):

@@ -42,7 +42,8 @@ def capture_response(cam: Camera, current: CameraSettings, *, frames: int = 9,
         for off in offsets:
             s = CameraSettings(float(centre * 2.0**off), 0.0)
             frame = _frame_with(cam, s, timeout_s, tries=12)
-            images.append(luma_from_bayer(frame.raw, 512) if frame.raw.ndim == 2 else frame.raw)
+            images.append(luma_from_bayer(frame.raw, 512, frame.bit_depth)
+                          if frame.raw.ndim == 2 else frame.raw)
             times_s.append(frame.settings.exposure_value_us * 1e-6)
             if progress is not None:
                 progress(len(images), frames)
@@ -54,14 +55,15 @@ def capture_response(cam: Camera, current: CameraSettings, *, frames: int = 9,
 def capture_flat_field(cam: Camera, current: CameraSettings, *, frames: int = 4,
                        timeout_s: float = 1.0,
                        progress: Callable[[int, int], None] | None = None) -> VignetteModel:
-    raws = []
+    raws, bit_depth, dtype = [], 8, np.dtype(np.uint8)
     try:
         for _ in range(frames):
-            raws.append(cam.grab(timeout_s).raw.astype(np.float32))
+            frame = cam.grab(timeout_s)
+            bit_depth, dtype = frame.bit_depth, frame.raw.dtype  # from the metadata, not values
+            raws.append(frame.raw.astype(np.float32))
             if progress is not None:
                 progress(len(raws), frames)
     finally:
         cam.apply(current)
     mean = np.mean(raws, axis=0)
-    dtype = np.uint8 if raws and mean.max() <= 255 else np.uint16
-    return calibrate_flat_field(np.rint(mean).astype(dtype))
+    return calibrate_flat_field(np.rint(mean).astype(dtype), bit_depth=bit_depth)

@@ -9,7 +9,7 @@ from concurrent.futures import ThreadPoolExecutor
 import cv2
 import numpy as np
 
-from controllers.metrics import luma_from_bayer
+from controllers.metrics import luma_from_bayer, to_8bit
 from controllers.types import Observation
 from controllers.vignette import VignetteCorrector, VignetteModel
 from hardware.base import Frame
@@ -64,13 +64,13 @@ class Observer:
         """(observation, corrected raw) for one frame."""
         raw = self.corrected(frame)
         if frame.pixel_format.startswith("Mono"):
-            luma = raw if raw.dtype == np.uint8 else (raw >> 8).astype(np.uint8)
+            luma = to_8bit(raw, frame.bit_depth)
             if max(luma.shape) > self.luma_max_side:
                 scale = self.luma_max_side / max(luma.shape)
                 size = (max(1, round(luma.shape[1] * scale)), max(1, round(luma.shape[0] * scale)))
                 luma = cv2.resize(luma, size, interpolation=cv2.INTER_AREA)
         else:
-            luma = luma_from_bayer(raw, self.luma_max_side)
+            luma = luma_from_bayer(raw, self.luma_max_side, frame.bit_depth)
         obs = Observation(frame.camera_id, luma, frame.settings, frame.timestamp_s,
                           frame.sequence, duty)
         return obs, raw

@@ -6,12 +6,13 @@ import cv2
 import numpy as np
 
 
-def bayer_thumbnail_jpeg(raw: np.ndarray, max_side: int = 320, quality: int = 80) -> bytes:
-    """A small colour JPEG of an RGGB raw image: each output pixel takes R, the mean of the two
-    G and B of one 2×2 cell, picking every s-th cell so the longer side is at most
-    ``max_side`` (a decimating demosaic: cheap, and plenty for a thumbnail)."""
-    if raw.dtype != np.uint8:
-        raw = (raw >> 8).astype(np.uint8) if raw.max() > 4095 else (raw >> 4).astype(np.uint8)
+def bayer_thumbnail_jpeg(raw: np.ndarray, max_side: int = 320, quality: int = 80,
+                         bit_depth: int = 8) -> bytes:
+    """A small colour JPEG of an RGGB raw image of ``bit_depth`` bits: each output pixel takes
+    R, the mean of the two G and B of one 2×2 cell, picking every s-th cell so the longer side
+    is at most ``max_side`` (a decimating demosaic: cheap, and plenty for a thumbnail)."""
+    if bit_depth > 8:
+        raw = (raw >> (bit_depth - 8)).astype(np.uint8)
     h, w = raw.shape[0] // 2 * 2, raw.shape[1] // 2 * 2
     step = 2 * max(1, -(-max(h, w) // (2 * max_side)))  # even: whole cells
     r = raw[0:h:step, 0:w:step]
