@@ -354,7 +354,8 @@ class ControlLoop:
             if standard and self.thumb_limiter.ready(cam_id, now_s):
                 raw = raws[cam_id]
                 jpeg = (mono_thumbnail_jpeg(obs.image) if frame.pixel_format.startswith("Mono")
-                        else bayer_thumbnail_jpeg(raw, self.thumbnail_max_side))
+                        else bayer_thumbnail_jpeg(raw, self.thumbnail_max_side,
+                                                  bit_depth=frame.bit_depth))
                 self.sink(Thumbnail(now_s, camera_id=cam_id, jpeg=jpeg,
                                     exposure_us=frame.exposure_us, gain_db=frame.gain_db,
                                     brightness=brightness, bracket_level=level))
