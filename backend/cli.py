@@ -170,6 +170,8 @@ def calibrate(
     from backend.loop.calibrate import capture_flat_field, capture_response
     from backend.rig import RigFileError, default_rig, load_rig, open_rig
     from backend.serve import load_settings
+    from controllers import registry
+    from controllers.base import ControlConfig
     from controllers.types import CameraSettings
 
     if kind not in ("response", "vignette"):
@@ -200,7 +202,11 @@ def calibrate(
         cam = hw.cameras[camera]
         start = CameraSettings(min(2000.0, config.limits.exposure_max_us), 0.0)
         if kind == "response":
-            data = capture_response(cam, start, frames=frames, progress=show).to_json()
+            mode = registry.get(config.control.mode)
+            plan = mode(ControlConfig(cameras=config.camera_ids, limits=config.limits),
+                        config.control.mode_params()).exposure_plan()
+            data = capture_response(cam, start, frames=frames, plan=plan,
+                                    progress=show).to_json()
         else:
             data = capture_flat_field(cam, start, progress=show).to_json()
     finally:

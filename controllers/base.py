@@ -14,7 +14,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.exposure import ExposureLimits
+from controllers.exposure import ExposureLimits, ExposurePlan
 from controllers.types import CameraSettings, Decision, Observation
 
 BrightnessMethod = Literal["mean", "median"]
@@ -77,6 +77,12 @@ class Controller(ABC):
     def set_config(self, config: ControlConfig) -> None:
         """Change target, method, masters or limits at run time."""
         self.config = config
+
+    def exposure_plan(self) -> ExposurePlan:
+        """How this mode splits an exposure value into time and gain: the rig's limits and the
+        mode's ``stages`` when its parameters have them (seed 001, Section IV-F-1)."""
+        stages = getattr(self.params, "stages", None) or []
+        return ExposurePlan(limits=self.config.limits, stages=list(stages))
 
     def set_params(self, params: BaseModel | Mapping[str, Any]) -> None:
         """Replace the mode's parameters (validated by ``Params``)."""

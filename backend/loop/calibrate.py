@@ -1,7 +1,8 @@
 """Calibration captures run by the worker on one camera: a bracketed stack, or a flat field.
 
-``capture_response``: exposures ``step_stops`` apart around the current one, each frame taken
-only once the frame's own metadata shows the requested exposure (settings apply frames later);
+``capture_response``: exposure values ``step_stops`` apart around the current one, within the
+rig's limits and split by its stage plan, each frame taken only once the frame's own metadata
+shows the requested settings (settings apply frames later);
 the inverse response is recovered from the stack with Debevec's method (seed 001, Eq. 3).
 ``capture_flat_field``: the mean of a few raw frames of a uniformly lit target, fitted per Bayer
 channel (seed 000, Eq. 3). Both pause control for the duration (seconds) and restore the
@@ -10,11 +11,13 @@ camera's settings after.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 
 from controllers.crf import ResponseCurve
+from controllers.exposure import ExposurePlan
 from controllers.metrics import luma_from_bayer
 from controllers.types import CameraSettings
 from controllers.vignette import VignetteModel, calibrate_flat_field
@@ -25,23 +28,40 @@ def _frame_with(cam: Camera, settings: CameraSettings, timeout_s: float, tries: 
     cam.apply(settings)
     for _ in range(tries):
         frame = cam.grab(timeout_s)
-        if abs(frame.exposure_us - settings.exposure_us) <= 0.02 * settings.exposure_us + 1:
+        if (abs(frame.exposure_us - settings.exposure_us) <= 0.02 * settings.exposure_us + 1
+                and abs(frame.gain_db - settings.gain_db) <= 0.05):
             return frame
-    raise CameraError(f"{cam}: exposure {settings.exposure_us} us never took effect")
+    raise CameraError(f"{cam}: settings {settings} never took effect")
+
+
+def bracket_values_us(centre_us: float, frames: int, step_stops: float,
+                      plan: ExposurePlan) -> list[float]:
+    """``frames`` exposure values ``step_stops`` apart around ``centre_us``, all within the
+    plan's range: the window is shifted to fit, and the step shrinks when even the whole range
+    is narrower than the bracket (never a value the rig's limits forbid)."""
+    lo, hi = plan.min_value_us, plan.max_value_us
+    span_stops = math.log2(hi / lo)
+    step = min(step_stops, span_stops / (frames - 1)) if frames > 1 else 0.0
+    half = step * (frames - 1) / 2.0
+    centre = min(max(math.log2(centre_us), math.log2(lo) + half), math.log2(hi) - half)
+    return [2.0 ** (centre + (k - (frames - 1) / 2.0) * step) for k in range(frames)]
 
 
 def capture_response(cam: Camera, current: CameraSettings, *, frames: int = 9,
                      step_stops: float = 1.0, timeout_s: float = 1.0,
+                     plan: ExposurePlan | None = None,
                      progress: Callable[[int, int], None] | None = None) -> ResponseCurve:
+    """A bracketed stack around the current exposure value, each split into exposure time and
+    gain by ``plan`` (the rig's limits and stage plan; default: seed 000's limits), then the
+    inverse response by Debevec's method on exposure values e = t · 10^(g/20)."""
     if frames < 3:
         raise ValueError("frames: need at least 3 exposures for a response curve")
-    centre = current.exposure_us
-    offsets = (np.arange(frames) - frames // 2) * step_stops
+    plan = plan or ExposurePlan()
+    values = bracket_values_us(current.exposure_value_us, frames, step_stops, plan)
     images, times_s = [], []
     try:
-        for off in offsets:
-            s = CameraSettings(float(centre * 2.0**off), 0.0)
-            frame = _frame_with(cam, s, timeout_s, tries=12)
+        for value in values:
+            frame = _frame_with(cam, plan.split(value), timeout_s, tries=12)
             images.append(luma_from_bayer(frame.raw, 512, frame.bit_depth)
                           if frame.raw.ndim == 2 else frame.raw)
             times_s.append(frame.settings.exposure_value_us * 1e-6)

@@ -385,7 +385,8 @@ class ControlLoop:
                 pending.result(timeout=self.grab_timeout_s + 5.0)
         try:
             if kind == "response":
-                data = capture_response(cam, current, timeout_s=self.grab_timeout_s).to_json()
+                data = capture_response(cam, current, timeout_s=self.grab_timeout_s,
+                                        plan=self.controller.exposure_plan()).to_json()
             elif kind == "vignette":
                 model = capture_flat_field(cam, current, timeout_s=self.grab_timeout_s)
                 self.observer.set_model(camera_id, model)
