@@ -41,7 +41,7 @@ from hardware.emulated.radiance import StackRadiance
 from hardware.emulated.scene import EmulatedScene, Window
 from hardware.sim.clock import SimClock
 
-_CACHE_ENTRIES = 8  # resized irradiance mosaics kept per camera (source × window position)
+_CACHE_ENTRIES = 24  # resized irradiance mosaics kept per camera (source × window position)
 
 
 class EmulatedCameraConfig(BaseModel):

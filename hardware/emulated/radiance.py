@@ -7,7 +7,8 @@ the calibration's reliable range the value is taken from the *nearest* image of 
 which it is inside, searching darker images for a saturated value and brighter ones for a value
 at the floor. Each pixel and channel is searched on its own; a value that is clipped in every
 image of its direction keeps I_j. The choice of source per value depends only on j, so it is
-made once per source image and cached.
+made once per source image, and the source's whole ln E map is cached (least recently used
+maps dropped beyond ``cache_bytes``); windows are views of it.
 
 Exposure values here are the stack's: seconds (gain 0). The nearest source of an exposure value
 e is the image with the least |ln t_j − ln e|; at an exact tie the longer exposure is taken.
@@ -15,17 +16,22 @@ e is the image with the least |ln t_j − ln e|; at an exact tie the longer expo
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 
 from controllers.crf import N_LEVELS, ResponseCurve
 from hardware.emulated.stack import BracketStack
+
+CACHE_BYTES = 512 * 2**20
 
 
 class StackRadiance:
     """ln E of any window of the stack, from any of its images as the source."""
 
     def __init__(self, stack: BracketStack, curve: ResponseCurve, *,
-                 usable_min: int = 24, usable_max: int = 245) -> None:
+                 usable_min: int = 24, usable_max: int = 245,
+                 cache_bytes: int = CACHE_BYTES) -> None:
         if curve.n_channels == 1:
             curve = ResponseCurve(np.tile(curve.log_g, (3, 1)), ("b", "g", "r"))
         if curve.n_channels != 3:
@@ -41,6 +47,8 @@ class StackRadiance:
         self.levels = np.stack(stack.images)  # (n, H, W, 3) uint8, longest exposure first
         self.log_t = stack.log_times
         self._sources: dict[int, np.ndarray] = {}
+        self._maps: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._cache_maps = max(1, cache_bytes // max(1, self.levels[0].size * 8))
 
     def __len__(self) -> int:
         return int(self.levels.shape[0])
@@ -82,11 +90,22 @@ class StackRadiance:
     def log_irradiance(self, j: int, rows: slice = slice(None),
                        cols: slice = slice(None)) -> np.ndarray:
         """float64 (h, w, 3): ln E = G(I_k) − ln t_k per value of the window (seed 001, Eq. 3),
-        k = :meth:`source_map` (j itself wherever I_j is usable)."""
-        src = self.source_map(j)[rows, cols]
-        window = self.levels[:, rows, cols, :]
-        values = np.take_along_axis(window, src[None].astype(np.intp), axis=0)[0]
+        k = :meth:`source_map` (j itself wherever I_j is usable). A read-only view."""
+        full = self._maps.get(j)
+        if full is None:
+            full = self._log_irradiance_map(j)
+            self._maps[j] = full
+            while len(self._maps) > self._cache_maps:
+                self._maps.popitem(last=False)
+        else:
+            self._maps.move_to_end(j)
+        return full[rows, cols]
+
+    def _log_irradiance_map(self, j: int) -> np.ndarray:
+        src = self.source_map(j).astype(np.intp)
+        values = np.take_along_axis(self.levels, src[None], axis=0)[0]
         out = np.empty(values.shape, dtype=np.float64)
         for c in range(3):
             out[..., c] = self.curve.log_g[c][values[..., c]] - self.log_t[src[..., c]]
+        out.setflags(write=False)
         return out
