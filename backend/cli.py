@@ -95,15 +95,16 @@ def evaluate(
     compare: bool = typer.Option(False, "--compare", help="check the targets on the worst case "
                                  "over a matrix (--matrix, default 'default')"),
     scene: str = typer.Option(None, "--scene", help="radiance map file for hdr-panorama"),
-    cameras: int = typer.Option(None, "--cameras", min=1, max=16, help="[default: 4]"),
+    cameras: int = typer.Option(None, "--cameras", min=1, max=16,
+                                help="cameras per rig (default 4)"),
     seconds: float = typer.Option(None, "--seconds", min=0.1),
     resolution: str = typer.Option(None, "--resolution", help="WxH of each camera "
-                                   "[default: 400x276]"),
+                                   "(default 400x276)"),
     out: str = typer.Option(None, "--out", help="folder for PNG plots (and, for a matrix, "
                             "runs.jsonl and summary.json)"),
     as_json: bool = typer.Option(False, "--json", help="print JSON (a matrix: one line per "
                                  "run, then one line with the per-mode summary)"),
-    seed: int = typer.Option(None, "--seed", help="[default: 0; a matrix: its seeds]"),
+    seed: int = typer.Option(None, "--seed", help="rig seed (default 0; a matrix: its seeds)"),
 ) -> None:
     """Run controllers in closed loop on simulated scenarios (virtual time) and report metrics
     measured against references the controllers never see."""

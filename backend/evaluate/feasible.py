@@ -3,25 +3,33 @@
 With every camera at its caps (exposure and gain), the least duty at which *every* camera's
 vignette-corrected brightness reaches the target — what an ideal adaptive light would use
 (seed 000, Section IV-E). Found by bisection at several instants of the run; the median is
-reported.
+reported. Frames are rendered without noise and read at the camera's true bit depth (as the
+references of :mod:`backend.evaluate.reference` are), under the run's camera variant.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from backend.evaluate.pixels import evaluation_luma
 from backend.evaluate.run import scenario_limits
 from backend.loop.observe import Observer
 from controllers import metrics
 from controllers.types import CameraSettings
 from hardware.sim.scenarios import build_rig
 
+if TYPE_CHECKING:
+    from hardware.sim.variant import CameraVariant
+
 
 def least_feasible_duty(scenario: str, *, cameras: int = 4,
                         resolution: tuple[int, int] = (400, 276), seed: int = 0,
-                        target: float = 64.0,
+                        target: float = 64.0, variant: CameraVariant | None = None,
                         times_s: tuple[float, ...] = (2.0, 6.0, 10.0)) -> float:
-    rig = build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed)
+    rig = build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed,
+                    variant=variant)
     if rig.light is None:
         raise ValueError(f"scenario {scenario!r} has no light")
     lim = scenario_limits(scenario)
@@ -32,9 +40,10 @@ def least_feasible_duty(scenario: str, *, cameras: int = 4,
         rig.light.set_duty(duty)
         values = []
         for cam in rig.cameras:
-            raw = cam.render_raw(index, cap)
-            corrected = observer.corrected_raw(cam.camera_id, raw)
-            values.append(metrics.brightness(metrics.luma_from_bayer(corrected, 512)))
+            luma = evaluation_luma(
+                cam.noiseless_raw(index, cap), cam.bit_depth,
+                correct=lambda raw, c=cam.camera_id: observer.corrected_raw(c, raw))
+            values.append(metrics.brightness(luma))
         return min(values)
 
     found = []

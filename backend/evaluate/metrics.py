@@ -1,139 +1,286 @@
-"""The evaluation metrics of ``lightwell evaluate`` (definitions in each function's docstring)."""
+"""The evaluation metrics of ``lightwell evaluate``, judged against references.
+
+Every mode is scored against its *reference* exposure value (:mod:`backend.evaluate.reference`):
+the least exposure reaching the target for target-seeking modes, the exposure maximising seed
+001's gradient metric for the others. A run is cut into scored segments, from each abrupt event
+(a light switch, a pan) to the next; without such events the whole run is one segment (the
+stretch before a scenario's first event, the initial convergence, is not scored).
+
+* ``settle_ms`` — time from the segment's event until the camera's standard frames *stay*
+  within ±1/3 stop of the reference (|log2(e / e_ref)| ≤ 1/3) **and** have ≤ 5 % of pixels
+  saturated **and** ≤ 5 % black, to the segment's end. A camera whose last standard frame of the
+  segment fails any of these never settles (``settle_ms`` None, ``settled`` false): a run stuck
+  at 255 or 0, or frozen at one exposure across a light switch, never settles. The run's value
+  is the worst over segments and cameras.
+* ``exposure_error_stops`` — |log2(e / e_ref)| of the standard frames from settling on (every
+  standard frame of a segment that never settles), median and 95th percentile.
+* ``gradient_error_stops_median`` — the same against reference (b) for every mode, over every
+  scored standard frame.
+* ``saturated_pct`` / ``black_pct`` — mean percentage of saturated / black pixels of the standard
+  frames at the camera's true bit depth (:mod:`backend.evaluate.pixels`), per segment and over
+  every scored segment.
+* ``band_*`` — for target-seeking modes only: the brightness-band figures against the target T
+  (settle into ±10 % of T and stay, overshoot beyond T, crossings, mean |X − T| over the
+  segment's last quarter).
+* ``spread_levels`` — mean over instants of (max − min) brightness across the cameras' latest
+  standard frames that are not clipped (≤ 5 % saturated and black), over each segment's
+  settled part (all of it if it never settles); instants with fewer than two such cameras are
+  left out (``spread_excluded_pct``). Cameras all clipped therefore give None (not
+  measurable), never 0; one camera gives None.
+* ``reference_clipped_pct`` — references whose own render is more than 5 % clipped: where even
+  the reference could not settle by the criterion above (reported, not hidden).
+"""
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
+from backend.evaluate.orb import orb_stats
+from backend.evaluate.reference import GRADIENT_DOWNSAMPLE
+from backend.evaluate.results import CameraSegment, RunMetrics, SegmentMetrics
 from backend.evaluate.run import Trace
 from controllers import metrics
+from controllers.exposure import gain_factor
 
-BAND = 0.10  # ±10 % of the settled value
+SETTLE_TOLERANCE_STOPS = 1.0 / 3.0
+MAX_CLIPPED_FRACTION = 0.05
+BAND = 0.10  # ±10 % of the target (band_* metrics)
+_EPS = 1e-9
 
 
-def _segments(trace: Trace) -> list[tuple[float, int, int]]:
-    """(event time, first index, end index) of each stretch from an event to the next.
-
-    The run's start counts as the event only in scenarios without timed events; otherwise the
-    stretch before the first event (the initial convergence) is not scored.
-    """
+def segments(trace: Trace) -> list[tuple[float, int, int]]:
+    """(event time, first index, end index) of each scored stretch."""
     t = np.asarray(trace.t_s)
     events = [e for e in trace.event_times_s if t[0] < e < t[-1]] or [float(t[0])]
-    bounds = [int(np.searchsorted(t, s)) for s in events] + [len(t)]
+    bounds = [int(np.searchsorted(t, s - _EPS)) for s in events] + [len(t)]
     return [(events[i], bounds[i], bounds[i + 1]) for i in range(len(events))]
 
 
-def _standard_series(trace: Trace, cam: str, i0: int, i1: int) -> tuple[np.ndarray, np.ndarray]:
-    t = np.asarray(trace.t_s[i0:i1])
-    b = np.asarray(trace.brightness[cam][i0:i1])
-    keep = np.asarray(trace.standard[cam][i0:i1], dtype=bool)
-    return t[keep], b[keep]
+def exposure_values_us(trace: Trace, cam: str) -> np.ndarray:
+    """e = t · 10^(g/20) of every frame (seed 001, Section IV-A)."""
+    return np.asarray(trace.exposure_us[cam], float) * gain_factor(
+        np.asarray(trace.gain_db[cam], float))
 
 
-def settled_value(trace: Trace, b: np.ndarray) -> float:
-    """The target for target-seeking modes; else the median of the segment's last quarter."""
-    if trace.seeks_target:
-        return trace.target
-    return float(np.median(b[-max(1, len(b) // 4):]))
+def reference_values_us(trace: Trace, cam: str, gradient: bool = False) -> np.ndarray:
+    """The mode's reference exposure value (``gradient``: reference (b), whatever the mode)
+    for every frame: that of the latest reference computed at or before the frame (by
+    sequence); NaN before the first."""
+    refs = trace.references.get(cam, [])
+    seq = np.asarray(trace.sequence[cam])
+    if not refs:
+        return np.full(len(seq), np.nan)
+    idx = np.searchsorted([r.index for r in refs], seq, side="right") - 1
+    ev = np.array([(r.gradient if gradient else r.for_mode(trace.seeks_target)).ev_us
+                   for r in refs])
+    return np.where(idx >= 0, ev[np.maximum(idx, 0)], np.nan)
 
 
-def settle_ms(t: np.ndarray, b: np.ndarray, t_event: float, settled: float) -> float:
-    """Time from the event until ``b`` enters ±10 % of ``settled`` and stays (inf if never)."""
-    inside = np.abs(b - settled) <= BAND * settled
-    if not inside[-1]:
-        return float("inf")
-    outside = np.nonzero(~inside)[0]
-    first_in = 0 if len(outside) == 0 else outside[-1] + 1
-    return max(0.0, (t[first_in] - t_event) * 1e3)
+def settle_start(ok: np.ndarray) -> int | None:
+    """First index from which ``ok`` holds to the end; None if the last fails (or empty)."""
+    if len(ok) == 0 or not ok[-1]:
+        return None
+    failing = np.nonzero(~ok)[0]
+    return 0 if len(failing) == 0 else int(failing[-1]) + 1
 
 
-def overshoot_pct(b: np.ndarray, settled: float) -> float:
-    """Largest excursion beyond the settled value on the far side of where the segment began."""
+def within_reference(error_stops: np.ndarray, black: np.ndarray, saturated: np.ndarray
+                     ) -> np.ndarray:
+    """The settle criterion of one frame (NaN values fail)."""
+    with np.errstate(invalid="ignore"):
+        return ((error_stops <= SETTLE_TOLERANCE_STOPS + _EPS)
+                & (saturated <= MAX_CLIPPED_FRACTION) & (black <= MAX_CLIPPED_FRACTION))
+
+
+def _pct(values: np.ndarray) -> float | None:
+    return float(np.mean(values) * 100.0) if len(values) else None
+
+
+def _median_p95(values: np.ndarray) -> tuple[float | None, float | None]:
+    if len(values) == 0 or not np.all(np.isfinite(values)):
+        return None, None
+    return float(np.median(values)), float(np.percentile(values, 95))
+
+
+def band_settle_ms(t: np.ndarray, b: np.ndarray, t_event: float, target: float
+                   ) -> float | None:
+    """Time from the event until brightness enters ±10 % of ``target`` and stays."""
+    start = settle_start(np.abs(b - target) <= BAND * target)
+    return None if start is None else max(0.0, (t[start] - t_event) * 1e3)
+
+
+def overshoot_pct(b: np.ndarray, target: float) -> float:
+    """Largest excursion beyond ``target`` on the far side of where the segment began."""
     if len(b) == 0:
         return 0.0
-    above = b[0] < settled
-    excess = (b - settled) if above else (settled - b)
-    return max(0.0, float(excess.max()) / settled * 100.0)
+    excess = (b - target) if b[0] < target else (target - b)
+    return max(0.0, float(excess.max()) / target * 100.0)
 
 
-def oscillations(b: np.ndarray, settled: float) -> int:
-    """Crossings of the settled value with swings beyond ±5 %, after first reaching the band."""
-    inside = np.nonzero(np.abs(b - settled) <= BAND * settled)[0]
+def oscillations(b: np.ndarray, target: float) -> int:
+    """Crossings of ``target`` with swings beyond ±5 %, after first reaching the band."""
+    inside = np.nonzero(np.abs(b - target) <= BAND * target)[0]
     if len(inside) == 0:
         return 0
     tail = b[inside[0]:]
-    side = np.where(tail > settled * 1.05, 1, np.where(tail < settled * 0.95, -1, 0))
+    side = np.where(tail > target * 1.05, 1, np.where(tail < target * 0.95, -1, 0))
     side = side[side != 0]
     return int(np.count_nonzero(np.diff(side) != 0))
 
 
-def orb_counts(images: list[np.ndarray]) -> tuple[float, float]:
-    """Mean ORB keypoints per standard frame and mean matches between consecutive ones."""
-    orb = cv2.ORB_create(nfeatures=500, fastThreshold=10)
-    matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
-    detected, tracked, prev = [], [], None
-    for img in images:
-        kps, desc = orb.detectAndCompute(img, None)
-        detected.append(len(kps))
-        if prev is not None:
-            good = []
-            if desc is not None and prev[1] is not None:
-                matches = matcher.match(prev[1], desc)
-                good = [m for m in matches if np.hypot(*np.subtract(
-                    prev[0][m.queryIdx].pt, kps[m.trainIdx].pt)) < 30 and m.distance < 50]
-            tracked.append(len(good))
-        prev = (kps, desc)
-    return float(np.mean(detected) if detected else 0.0), float(
-        np.mean(tracked) if tracked else 0.0)
+class _Series:
+    """One camera's per-frame arrays."""
+
+    def __init__(self, trace: Trace, cam: str) -> None:
+        self.t = np.asarray(trace.t_s, float)
+        self.std = np.asarray(trace.standard[cam], bool)
+        self.b = np.asarray(trace.brightness[cam], float)
+        self.e = exposure_values_us(trace, cam)
+        self.ref = reference_values_us(trace, cam)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.err = np.abs(np.log2(self.e / self.ref))
+            self.grad_err = np.abs(np.log2(self.e / reference_values_us(trace, cam, True)))
+        self.black = np.asarray(trace.black.get(cam, [np.nan] * len(self.t)), float)
+        self.sat = np.asarray(trace.saturated.get(cam, [np.nan] * len(self.t)), float)
+        self.ok = within_reference(self.err, self.black, self.sat)
+        self.clipped = ~((self.sat <= MAX_CLIPPED_FRACTION) & (self.black <= MAX_CLIPPED_FRACTION))
 
 
-def summarize(trace: Trace) -> dict[str, float]:
-    """The metrics table row of one run."""
+def _camera_segment(cam: str, s: _Series, t_event: float, i0: int, i1: int
+                    ) -> tuple[CameraSegment, np.ndarray, int | None]:
+    """(the camera's segment, its post-settle errors, the cycle index it settled at)."""
+    idx = np.arange(i0, i1)[s.std[i0:i1]]
+    start = settle_start(s.ok[idx])
+    settled_at = None if start is None else int(idx[start])
+    tail = idx if start is None else idx[start:]
+    med, p95 = _median_p95(s.err[tail])
+    seg = CameraSegment(
+        camera_id=cam, settled=start is not None,
+        settle_ms=None if settled_at is None else max(0.0, float(s.t[settled_at] - t_event) * 1e3),
+        exposure_error_stops_median=med, exposure_error_stops_p95=p95,
+        saturated_pct=_pct(s.sat[idx]), black_pct=_pct(s.black[idx]),
+        reference_ev_us=float(np.nanmedian(s.ref[idx])) if len(idx) and np.any(
+            np.isfinite(s.ref[idx])) else None,
+        exposure_ev_us=float(np.median(s.e[idx])) if len(idx) else None,
+        standard_frames=len(idx))
+    return seg, s.err[tail], settled_at
+
+
+def _spread(series: dict[str, _Series], i0: int, i1: int) -> tuple[list[float], int]:
+    """Per-instant brightness spread over the cameras' latest standard frames that are not
+    clipped, at every instant where some camera has a standard frame (cameras need not publish
+    in phase); instants with fewer than two such cameras are left out: (spreads, left out)."""
+    spreads, left_out = [], 0
+    latest: dict[str, int] = {}
+    for i in range(i0, i1):
+        fresh = False
+        for cam, s in series.items():
+            if s.std[i]:
+                latest[cam], fresh = i, True
+        if not fresh:
+            continue
+        values = [series[c].b[j] for c, j in latest.items() if not series[c].clipped[j]]
+        if len(values) < 2:
+            left_out += 1
+        else:
+            spreads.append(max(values) - min(values))
+    return spreads, left_out
+
+
+def summarize(trace: Trace) -> RunMetrics:
+    """The metrics of one run (see the module docstring)."""
     cams = list(trace.brightness)
-    settle, over, steady, osc = [], [], [], []
-    steady_by_cam: dict[str, list[np.ndarray]] = {c: [] for c in cams}
-    for t_event, i0, i1 in _segments(trace):
-        for cam in cams:
-            t, b = _standard_series(trace, cam, i0, i1)
-            if len(b) < 4:
-                continue
-            value = settled_value(trace, b)
-            settle.append(settle_ms(t, b, t_event, value))
-            over.append(overshoot_pct(b, value))
-            osc.append(oscillations(b, value))
-            tail = b[-max(1, len(b) // 4):]
-            steady.append(float(np.mean(np.abs(tail - value))))
-            steady_by_cam[cam].append(tail)
-    spread = 0.0
-    if len(cams) > 1 and all(steady_by_cam[c] for c in cams):
-        n = min(sum(len(x) for x in steady_by_cam[c]) for c in cams)
-        stacked = np.array([np.concatenate(steady_by_cam[c])[:n] for c in cams])
-        spread = float(np.mean(stacked.max(axis=0) - stacked.min(axis=0)))
-    images = {c: [im for im in trace.images.get(c, []) if im is not None] for c in cams}
-    sat, grad, det, trk = [], [], [], []
-    for imgs in images.values():
-        for im in imgs:
-            lo, hi = metrics.saturation_fractions(im)
-            sat.append((lo + hi) * 100.0)
-            grad.append(metrics.gradient_magnitude(im, 256))
-        d, k = orb_counts(imgs[::2]) if imgs else (0.0, 0.0)
-        det.append(d)
-        trk.append(k)
+    series = {c: _Series(trace, c) for c in cams}
+    segs: list[SegmentMetrics] = []
+    errors, grad_errors, sat, black, spreads = [], [], [], [], []
+    left_out = 0
+    band_settle, band_over, band_osc, band_steady = [], [], [], []
+    for t_event, i0, i1 in segments(trace):
+        cam_segs, seg_err = [], []
+        settled_at: list[int | None] = []
+        for cam, s in series.items():
+            seg, err, at = _camera_segment(cam, s, t_event, i0, i1)
+            cam_segs.append(seg)
+            seg_err.append(err)
+            settled_at.append(at)
+            idx = np.arange(i0, i1)[s.std[i0:i1]]
+            sat.append(s.sat[idx])
+            black.append(s.black[idx])
+            grad_errors.append(s.grad_err[idx])
+            if trace.seeks_target and len(idx):
+                b = s.b[idx]
+                band_settle.append(band_settle_ms(s.t[idx], b, t_event, trace.target))
+                band_over.append(overshoot_pct(b, trace.target))
+                band_osc.append(oscillations(b, trace.target))
+                band_steady.append(float(np.mean(np.abs(b[-max(1, len(b) // 4):]
+                                                        - trace.target))))
+        all_settled = all(a is not None for a in settled_at)
+        steady_from = max(a for a in settled_at) if all_settled and settled_at else i0
+        sp, lo = _spread(series, steady_from, i1)
+        spreads += sp
+        left_out += lo
+        pooled = np.concatenate(seg_err) if seg_err else np.array([])
+        errors.append(pooled)
+        med, p95 = _median_p95(pooled)
+        seg_idx = [np.arange(i0, i1)[s.std[i0:i1]] for s in series.values()]
+        seg_sat = np.concatenate([s.sat[i] for s, i in zip(series.values(), seg_idx,
+                                                          strict=True)])
+        seg_black = np.concatenate([s.black[i] for s, i in zip(series.values(), seg_idx,
+                                                              strict=True)])
+        times = [c.settle_ms for c in cam_segs]
+        segs.append(SegmentMetrics(
+            start_s=float(t_event), end_s=float(trace.t_s[i1 - 1]), settled=all_settled,
+            settle_ms=max(times) if all_settled and times else None,  # type: ignore[type-var]
+            exposure_error_stops_median=med, exposure_error_stops_p95=p95,
+            saturated_pct=_pct(seg_sat), black_pct=_pct(seg_black), cameras=cam_segs))
+    settled = all(s.settled for s in segs)
+    all_err = np.concatenate(errors) if errors else np.array([])
+    med, p95 = _median_p95(all_err)
+    grad_med, _ = _median_p95(np.concatenate(grad_errors) if grad_errors else np.array([]))
+    refs = [r for c in cams for r in trace.references.get(c, [])]
+    probes = [r.for_mode(trace.seeks_target) for r in refs]
+    ref_clipped = [p.saturated > MAX_CLIPPED_FRACTION or p.black > MAX_CLIPPED_FRACTION
+                   for p in probes]
+    unreachable = [r.target_reachable is False for r in refs]
+    steady_total = len(spreads) + left_out if len(cams) > 1 else 0
+    band_ok = all(v is not None for v in band_settle)
+    orb = orb_stats(trace.grid_lumas, _grid_instants(trace), cams)
+    grads = [metrics.gradient_magnitude(im, GRADIENT_DOWNSAMPLE)
+             for c in cams for im in trace.grid_lumas.get(c, {}).values()]
     dt = 1.0 / trace.fps
     duration = len(trace.t_s) * dt
     n_std = np.mean([np.count_nonzero(trace.standard[c]) for c in cams])
-    return {
-        "settle_ms": float(max(settle)) if settle else float("nan"),
-        "overshoot_pct": float(max(over)) if over else 0.0,
-        "steady_error_levels": float(np.mean(steady)) if steady else float("nan"),
-        "spread_levels": spread,
-        "oscillations": int(max(osc)) if osc else 0,
-        "mean_duty": float(np.mean(trace.duty)),
-        "energy_wh": float(np.sum(trace.power_w) * dt / 3600.0),
-        "saturated_pct": float(np.mean(sat)) if sat else 0.0,
-        "gradient_metric": float(np.mean(grad)) if grad else 0.0,
-        "orb_detected": float(np.mean(det)) if det else 0.0,
-        "orb_tracked": float(np.mean(trk)) if trk else 0.0,
-        "output_hz": float(n_std / duration) if duration else 0.0,
-        "controller_errors": trace.controller_errors,
-    }
+    return RunMetrics(
+        settled=settled,
+        settle_ms=max(s.settle_ms for s in segs) if settled and segs else None,  # type: ignore
+        exposure_error_stops_median=med, exposure_error_stops_p95=p95,
+        gradient_error_stops_median=grad_med,
+        saturated_pct=_pct(np.concatenate(sat)) if sat else None,
+        black_pct=_pct(np.concatenate(black)) if black else None,
+        reference_clipped_pct=_pct(np.asarray(ref_clipped, float)),
+        target_unreachable_pct=_pct(np.asarray(unreachable, float))
+        if trace.seeks_target else None,
+        band_settled=band_ok if trace.seeks_target else None,
+        band_settle_ms=max(band_settle) if trace.seeks_target and band_ok and band_settle
+        else None,  # type: ignore[type-var]
+        band_overshoot_pct=max(band_over) if band_over else None,
+        band_steady_error_levels=float(np.mean(band_steady)) if band_steady else None,
+        band_oscillations=max(band_osc) if band_osc else None,
+        spread_levels=float(np.mean(spreads)) if spreads and len(cams) > 1 else None,
+        spread_excluded_pct=left_out / steady_total * 100.0 if steady_total else None,
+        mean_duty=float(np.mean(trace.duty)),
+        energy_wh=float(np.sum(trace.power_w) * dt / 3600.0),
+        gradient_metric=float(np.mean(grads)) if grads else None,
+        orb_detected=orb.detected, orb_tracked=orb.tracked, orb_max_detected=orb.max_detected,
+        orb_cap_hit=orb.cap_hit,
+        output_hz=float(n_std / duration) if duration else 0.0,
+        controller_errors=trace.controller_errors,
+        segments=segs,
+    )
+
+
+def _grid_instants(trace: Trace) -> range:
+    step = trace.grid_step_s
+    lo = int(np.ceil(trace.t_s[0] / step - _EPS))
+    hi = int(np.floor(trace.t_s[-1] / step + _EPS))
+    return range(lo, hi + 1)

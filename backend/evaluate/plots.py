@@ -1,4 +1,5 @@
-"""PNG plots of an evaluation run: brightness with the target, exposure and gain, duty, GP fits."""
+"""PNG plots of an evaluation run: brightness with the target, exposure value against the
+reference, gain, duty, GP fits."""
 
 from __future__ import annotations
 
@@ -10,7 +11,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from backend.evaluate.metrics import exposure_values_us, reference_values_us
 from backend.evaluate.run import Trace
+
+
+def plot_stem(trace: Trace) -> str:
+    """File name stem of a run's plots: scenario and mode, then the variant and seed when they
+    are not the defaults (so a matrix's runs do not overwrite each other)."""
+    stem = f"{trace.scenario}_{trace.mode}"
+    if trace.variant != "nominal":
+        stem += f"_{trace.variant}"
+    if trace.seed != 0:
+        stem += f"_seed{trace.seed}"
+    return stem
 
 
 def plot_trace(trace: Trace, out_dir: Path) -> list[Path]:
@@ -20,8 +33,11 @@ def plot_trace(trace: Trace, out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for cam, b in trace.brightness.items():
         std = np.asarray(trace.standard[cam], dtype=bool)
-        axes[0].plot(t[std], np.asarray(b)[std], lw=1, label=cam)
-        axes[1].semilogy(t, trace.exposure_us[cam], lw=1, label=f"{cam} exposure")
+        line, = axes[0].plot(t[std], np.asarray(b)[std], lw=1, label=cam)
+        axes[1].semilogy(t[std], exposure_values_us(trace, cam)[std], lw=1, color=line.get_color(),
+                         label=f"{cam} exposure value")
+        axes[1].semilogy(t, reference_values_us(trace, cam), lw=1, ls=":",
+                         color=line.get_color(), label=f"{cam} reference")
     if trace.seeks_target:
         axes[0].axhline(trace.target, color="k", ls="--", lw=1, label="target")
     for e in trace.event_times_s:
@@ -29,7 +45,8 @@ def plot_trace(trace: Trace, out_dir: Path) -> list[Path]:
             ax.axvline(e, color="grey", ls=":", lw=1)
     axes[0].set_ylabel("brightness (standard frames)")
     axes[0].legend(loc="upper right", fontsize=7)
-    axes[1].set_ylabel("exposure (µs)")
+    axes[1].set_ylabel("exposure value (µs)")
+    axes[1].legend(loc="upper right", fontsize=6)
     gain_ax = axes[1].twinx()
     for g in trace.gain_db.values():
         gain_ax.plot(t, g, lw=0.8, ls="--")
@@ -40,9 +57,9 @@ def plot_trace(trace: Trace, out_dir: Path) -> list[Path]:
     power_ax.plot(t, trace.power_w, color="tab:red", lw=0.8)
     power_ax.set_ylabel("power (W)")
     axes[2].set_xlabel("time (s)")
-    fig.suptitle(f"{trace.scenario} — {trace.mode}")
+    fig.suptitle(f"{trace.scenario} — {trace.mode} — {trace.variant} — seed {trace.seed}")
     fig.tight_layout()
-    path = out_dir / f"{trace.scenario}_{trace.mode}_curves.png"
+    path = out_dir / f"{plot_stem(trace)}_curves.png"
     fig.savefig(path, dpi=90)
     plt.close(fig)
     written.append(path)
@@ -77,7 +94,7 @@ def _plot_fits(trace: Trace, out_dir: Path) -> Path:
     axes[0][0].set_ylabel("normalised gradient metric")
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
-    path = out_dir / f"{trace.scenario}_{trace.mode}_gp.png"
+    path = out_dir / f"{plot_stem(trace)}_gp.png"
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path

@@ -1,39 +1,26 @@
-"""Evaluation reports: one run, or every mode over every scenario (``--compare``)."""
+"""Evaluation reports: tables of runs and of per-mode summaries, and the issue's targets."""
 
 from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Sequence
-from pathlib import Path
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from backend.evaluate.metrics import summarize
-from backend.evaluate.plots import plot_trace
-from backend.evaluate.run import run_scenario
+from backend.evaluate.runner import RunResult
+from backend.evaluate.summary import SUMMARY_METRICS, ModeSummary, worst_over
 
-COLUMNS = ("settle_ms", "overshoot_pct", "steady_error_levels", "spread_levels", "oscillations",
-           "mean_duty", "energy_wh", "saturated_pct", "gradient_metric", "orb_detected",
-           "orb_tracked", "output_hz")
+COLUMNS = ("settle_ms", "exposure_error_stops_median", "exposure_error_stops_p95",
+           "saturated_pct", "black_pct", "band_settle_ms", "spread_levels", "mean_duty",
+           "energy_wh", "gradient_metric", "orb_detected", "orb_tracked", "output_hz")
 COMPARE_MODES = ("pid-consensus", "bracketing", "builtin-mean", "shim", "kim")
+SETTLE_METRICS = ("settle_ms", "band_settle_ms")
 
 
-def _progress(label: str):
+def progress_printer(label: str) -> Callable[[float], None]:
     def show(fraction: float) -> None:
         print(f"\r{label}: {fraction * 100:5.1f} %", end="", file=sys.stderr, flush=True)
     return show
-
-
-def evaluate_one(scenario: str, mode: str, *, out: Path | None = None, quiet: bool = False,
-                 **kwargs: Any) -> dict[str, Any]:
-    trace = run_scenario(scenario, mode, progress=None if quiet else _progress(
-        f"{scenario} / {mode}"), **kwargs)
-    if not quiet:
-        print(file=sys.stderr)
-    row: dict[str, Any] = {"scenario": scenario, "mode": mode, **summarize(trace)}
-    if out is not None:
-        row["plots"] = [str(p) for p in plot_trace(trace, out)]
-    return row
 
 
 def available_modes(modes: Sequence[str] | None) -> list[str]:
@@ -46,44 +33,100 @@ def available_modes(modes: Sequence[str] | None) -> list[str]:
         m for m in names if m not in COMPARE_MODES and m != "manual"]
 
 
-def format_value(value: Any) -> str:
+def format_value(value: Any, missing: str = "-") -> str:
+    """A cell: numbers to 3 significant figures; None and non-finite values as ``missing``."""
+    if value is None:
+        return missing
+    if isinstance(value, bool):
+        return "yes" if value else "no"
     if isinstance(value, float):
-        if math.isinf(value):
-            return "never"
-        if math.isnan(value):
-            return "-"
+        if not math.isfinite(value):
+            return missing
         return f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
     return str(value)
 
 
-def format_table(rows: list[dict[str, Any]], columns: Sequence[str] = COLUMNS) -> str:
-    head = ["scenario", "mode", *columns]
-    cells = [[format_value(r.get(c, "")) for c in head] for r in rows]
-    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
+def _table(head: Sequence[str], cells: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h)
+              for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
     return "\n".join(lines)
 
 
-def target_checks(rows: list[dict[str, Any]], *, least_duty: dict[str, float]) -> list[str]:
-    """The issue's targets, each with the measured value and pass/fail (2-frame delay, 30 Hz)."""
-    by = {(r["scenario"], r["mode"]): r for r in rows}
+def run_cells(result: RunResult, columns: Sequence[str] = COLUMNS) -> list[str]:
+    """Table cells of one run; an unsettled settle time reads ``never``."""
+    m = result.metrics
+    cells = [result.scenario, result.mode, result.variant, str(result.seed)]
+    for c in columns:
+        value = getattr(m, c)
+        missing = "never" if c in SETTLE_METRICS and (
+            c == "settle_ms" or result.seeks_target) else "-"
+        cells.append(format_value(value, missing))
+    return cells
+
+
+def format_runs(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) -> str:
+    notes = [f"note: {r.scenario}/{r.mode}/{r.variant}/seed{r.seed}: ORB detection reached "
+             f"its cap ({r.metrics.orb_max_detected} features)"
+             for r in results if r.metrics.orb_cap_hit]
+    table = _table(["scenario", "mode", "variant", "seed", *columns],
+                   [run_cells(r, columns) for r in results])
+    return "\n".join([table, *notes])
+
+
+def format_summaries(summaries: Sequence[ModeSummary]) -> str:
+    """Per mode, ``median / worst`` of each metric (``never``: a run that never settled)."""
+    head = ["mode", "runs", "never_settled", *(m.name for m in SUMMARY_METRICS)]
+    cells = []
+    for s in summaries:
+        row = [s.mode, str(s.runs), str(s.never_settled)]
+        for m in SUMMARY_METRICS:
+            ms = s.metrics[m.name]
+            missing = "never" if m.name in SETTLE_METRICS and ms.unmeasured else (
+                "unmeasured" if ms.unmeasured else "-")
+            row.append(f"{format_value(ms.median, missing)} / {format_value(ms.worst, missing)}")
+        cells.append(row)
+    notes = [f"note: {s.mode}: ORB detection reached its cap in some run" for s in summaries
+             if s.cap_hit]
+    return "\n".join([_table(head, cells), "(each cell: median / worst over the runs)", *notes])
+
+
+def target_checks(results: Sequence[RunResult], *,
+                  least_duty: Mapping[tuple[str, int], float] | None = None) -> list[str]:
+    """The issue's targets, each checked on the worst case over every run of its (scenario,
+    mode) — all camera variants and seeds — with the measured value and PASS/MISS.
+
+    ``least_duty`` maps (variant, seed) to dark-conduit's least feasible duty; the duty target
+    is then checked on the worst excess of a run's mean duty over its own least duty.
+    """
     lines = []
 
-    def check(key: tuple[str, str], metric: str, limit: float, label: str) -> None:
-        row = by.get(key)
-        if row is None:
-            return
-        value = row[metric]
-        ok = value <= limit
-        lines.append(f"{'PASS' if ok else 'MISS'}  {key[0]} / {key[1]}: {label} = "
-                     f"{format_value(value)} (target <= {format_value(limit)})")
+    def line(ok: bool, key: str, label: str, value: str, limit: str, where: str | None) -> None:
+        at = f" (worst: {where})" if where else ""
+        lines.append(f"{'PASS' if ok else 'MISS'}  {key}: worst {label} = {value} "
+                     f"(target <= {limit}){at}")
 
-    check(("light-switch", "bracketing"), "settle_ms", 300.0, "settle_ms")
-    check(("light-switch", "pid-consensus"), "settle_ms", 1000.0, "settle_ms")
-    if "dark-conduit" in least_duty:
-        check(("dark-conduit", "pid-consensus"), "mean_duty", least_duty["dark-conduit"] + 0.02,
-              f"mean_duty (least feasible {least_duty['dark-conduit']:.3f} + 0.02)")
-    check(("dark-conduit", "pid-consensus"), "spread_levels", 2.0, "spread_levels")
-    check(("well-lit", "pid-consensus"), "mean_duty", 0.0, "mean_duty")
+    def check(scenario: str, mode: str, metric: str, limit: float) -> None:
+        s = worst_over(results, scenario, mode, metric)
+        if s is None:
+            return
+        value = s.worst
+        ok = value is not None and value <= limit
+        shown = format_value(value, "never" if metric in SETTLE_METRICS else "unmeasured")
+        line(ok, f"{scenario} / {mode}", metric, shown, format_value(limit), s.worst_run)
+
+    check("light-switch", "bracketing", "settle_ms", 300.0)
+    check("light-switch", "pid-consensus", "settle_ms", 1000.0)
+    runs = [r for r in results if r.scenario == "dark-conduit" and r.mode == "pid-consensus"]
+    if runs and least_duty:
+        excess = [(r.metrics.mean_duty - least_duty[(r.variant, r.seed)], r) for r in runs
+                  if (r.variant, r.seed) in least_duty]
+        if excess:
+            worst, run = max(excess, key=lambda er: er[0])
+            line(worst <= 0.02, "dark-conduit / pid-consensus",
+                 "mean_duty - least feasible duty", f"{worst:.3f}", "0.02",
+                 f"{run.variant}/seed{run.seed}, least {least_duty[(run.variant, run.seed)]:.3f}")
+    check("dark-conduit", "pid-consensus", "spread_levels", 2.0)
+    check("well-lit", "pid-consensus", "mean_duty", 0.0)
     return lines

@@ -1,24 +1,49 @@
-"""Run a controller in closed loop on a built-in scenario, through the service's loop code."""
+"""Run a controller in closed loop on a built-in scenario, through the service's loop code.
+
+Besides the loop's own records, the run keeps what evaluation needs and controllers never see:
+references computed from the simulator's noiseless render (:mod:`backend.evaluate.tap`), the
+black and saturated fractions of every standard frame at its true bit depth, and the standard
+frames on a common time grid for the ORB counts (:mod:`backend.evaluate.orb`).
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from backend.control_state import ControlState, updated_state
+from backend.evaluate.orb import FrameGrid
+from backend.evaluate.pixels import clip_fractions, evaluation_luma
+from backend.evaluate.reference import Reference, ReferenceFinder
+from backend.evaluate.tap import ReferenceTap
 from backend.loop.engine import ControlLoop, CycleRecord
+from backend.loop.observe import Observer
 from backend.telemetry import Diagnostics, Event, Telemetry
 from controllers.exposure import ExposureLimits
-from hardware.sim.events import LightSwitch
 from hardware.sim.scenarios import build_rig, get_scenario
+
+if TYPE_CHECKING:
+    from hardware.sim.variant import CameraVariant
+
+REFERENCE_EVERY_S = 0.1
+"""Scene time between two references of a camera (and one at each event)."""
+SEGMENT_EVENT_KINDS = ("light_switch", "pan")
+"""Events that start a scored segment (an abrupt change of the scene)."""
 
 
 @dataclass
 class Trace:
-    """Per-cycle series of one run (standard-frame flags kept for the metrics)."""
+    """Per-cycle series of one run (standard-frame flags kept for the metrics).
+
+    ``black``/``saturated`` are fractions (0..1) of each standard frame's pixels at the camera's
+    true bit depth (NaN for frames that are not standard); ``references`` are each camera's
+    references in time order; ``grid_lumas`` the standard frames on the ORB grid.
+    """
 
     scenario: str
     mode: str
@@ -26,37 +51,65 @@ class Trace:
     seeks_target: bool
     fps: float
     event_times_s: list[float]
+    limits: ExposureLimits = field(default_factory=ExposureLimits)
+    variant: str = "nominal"
+    seed: int = 0
     t_s: list[float] = field(default_factory=list)
     brightness: dict[str, list[float]] = field(default_factory=dict)
     standard: dict[str, list[bool]] = field(default_factory=dict)
     exposure_us: dict[str, list[float]] = field(default_factory=dict)
     gain_db: dict[str, list[float]] = field(default_factory=dict)
+    sequence: dict[str, list[int]] = field(default_factory=dict)
+    black: dict[str, list[float]] = field(default_factory=dict)
+    saturated: dict[str, list[float]] = field(default_factory=dict)
     duty: list[float] = field(default_factory=list)
     power_w: list[float] = field(default_factory=list)
-    images: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    references: dict[str, list[Reference]] = field(default_factory=dict)
+    bit_depth: dict[str, int] = field(default_factory=dict)
+    floor_level: dict[str, int] = field(default_factory=dict)
+    grid_step_s: float = 2.0 / 30.0
+    grid_lumas: dict[str, dict[int, np.ndarray]] = field(default_factory=dict)
     fits: list[tuple[float, dict[str, Any]]] = field(default_factory=list)
     controller_errors: int = 0
 
-    def add(self, rec: CycleRecord, keep_images: bool) -> None:
+    def add(self, rec: CycleRecord) -> None:
         self.t_s.append(rec.t_s)
         for cam_id, sample in rec.samples.items():
             self.brightness.setdefault(cam_id, []).append(sample.brightness)
             self.standard.setdefault(cam_id, []).append(sample.standard)
             self.exposure_us.setdefault(cam_id, []).append(sample.exposure_us)
             self.gain_db.setdefault(cam_id, []).append(sample.gain_db)
-            if keep_images:
-                img = rec.observations[cam_id].image if sample.standard else None
-                self.images.setdefault(cam_id, []).append(img)
+            self.sequence.setdefault(cam_id, []).append(sample.sequence)
         self.duty.append(rec.duty or 0.0)
         self.power_w.append(rec.power_w or 0.0)
+
+    def add_clipping(self, cam_id: str, black: float, saturated: float) -> None:
+        self.black.setdefault(cam_id, []).append(black)
+        self.saturated.setdefault(cam_id, []).append(saturated)
 
 
 def scenario_limits(name: str) -> ExposureLimits:
     """Operating caps: seed 000's (6000 µs, 17 dB) for the conduit scenarios; for seed 001's
     scenarios a FLIR-like range: exposure up to the 30 Hz frame period, gain up to 30 dB."""
-    if name in ("light-switch", "hdr-panorama"):
+    if name in ("light-switch", "hdr-panorama", "memorial-emulated"):
         return ExposureLimits(exposure_min_us=10, exposure_max_us=30000, gain_max_db=30)
     return ExposureLimits()
+
+
+def _build_rig(scenario: str, *, cameras: int, resolution: tuple[int, int], seed: int,
+               scene_file: str | None, variant: CameraVariant | None,
+               stack_dir: Path | None) -> Any:
+    """The rig of one run: the simulator's (or, with ``stack_dir``, the emulated one)."""
+    if get_scenario(scenario).scene_kind == "emulated":  # real images (hardware/emulated)
+        from hardware.emulated import build_emulated_rig
+
+        return build_emulated_rig(stack_dir, cameras=cameras, resolution=resolution, seed=seed,
+                                  variant=variant, scenario=scenario)
+    if stack_dir is not None:
+        raise ValueError(f"stack_dir: {scenario} is simulated; a stack is for emulated "
+                         "scenarios (memorial-emulated)")
+    return build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed,
+                     scene_file=scene_file, variant=variant)
 
 
 def run_scenario(
@@ -70,22 +123,31 @@ def run_scenario(
     seed: int = 0,
     params: dict[str, Any] | None = None,
     target: float = 64.0,
+    variant: CameraVariant | None = None,
+    stack_dir: Path | None = None,
     keep_images: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> Trace:
-    """Run ``mode`` on ``scenario`` in virtual time and return its trace."""
+    """Run ``mode`` on ``scenario`` in virtual time and return its trace.
+
+    ``variant`` is a camera model the controller is not told (None: the scenario's own);
+    ``keep_images`` false skips the ORB grid (the ORB counts then read 0).
+    """
     from backend.runtime import single_threaded_blas
     from controllers import registry
 
     single_threaded_blas()  # as the worker runs (see backend/runtime.py)
-    sc = get_scenario(scenario)
-    rig = build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed,
-                    scene_file=scene_file)
+    rig = _build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed,
+                     scene_file=scene_file, variant=variant, stack_dir=stack_dir)
+    sc = getattr(rig, "scenario", None) or get_scenario(scenario)  # as the variant made it
+    fps = float(sc.fps)
     cam_ids = [c.camera_id for c in rig.cameras]
     update: dict[str, Any] = {"mode": mode, "target_brightness": target}
     if params:
         update["params"] = params
     state = updated_state(ControlState(), update, cam_ids)
+    seeks_target = registry.get(mode).seeks_target
+    limits = scenario_limits(scenario)
     fits: list[tuple[float, dict[str, Any]]] = []
     errors = [0]
 
@@ -95,21 +157,56 @@ def run_scenario(
         elif isinstance(msg, Event) and msg.kind == "controller-error":
             errors[0] += 1
 
+    events = [e.at_s for e in sc.events if getattr(e, "kind", None) in SEGMENT_EVENT_KINDS]
+    all_events = [e.at_s for e in sc.events]
+    ref_observer, grid_observer = Observer(), Observer()
+    for obs in (ref_observer, grid_observer):
+        obs.set_vignette(state.vignette_enabled, state.vignette_mode)
+    depth = {c.camera_id: int(c.bit_depth) for c in rig.cameras}
+    taps, floor = {}, {}
+    for cam in rig.cameras:
+        finder = ReferenceFinder(
+            cam, limits, target=target, seeks_target=seeks_target,
+            method=state.brightness_method,
+            correct=lambda raw, c=cam.camera_id: ref_observer.corrected_raw(c, raw))
+        floor[cam.camera_id] = finder.measure_floor(0)
+        taps[cam.camera_id] = ReferenceTap(cam, finder, every_s=REFERENCE_EVERY_S,
+                                           event_times_s=all_events)
+
+    def to_luma(cam_id: str, raw: np.ndarray) -> np.ndarray:
+        return evaluation_luma(raw, depth[cam_id],
+                               correct=lambda r: grid_observer.corrected_raw(cam_id, r))
+
+    grid = FrameGrid(2.0 / fps, to_luma)
     initial = {c.camera_id: c.settings_for(0) for c in rig.cameras}
-    loop = ControlLoop({c.camera_id: c for c in rig.cameras}, rig.light, rig.clock, state,
-                       scenario_limits(scenario), sink, initial_settings=initial,
-                       thumbnail_hz=0.0)
-    trace = Trace(scenario, mode, target, registry.get(mode).seeks_target, sc.fps,
-                  [e.at_s for e in sc.events if isinstance(e, LightSwitch)])
+    loop = ControlLoop(taps, rig.light, rig.clock, state, limits, sink,
+                       initial_settings=initial, thumbnail_hz=0.0)
+    variant_name = variant.name if variant is not None else "nominal"
+    trace = Trace(scenario, mode, target, seeks_target, fps, events, limits=limits,
+                  variant=variant_name, seed=seed, grid_step_s=grid.step_s,
+                  bit_depth=depth, floor_level=floor)
     duration = seconds if seconds is not None else sc.seconds
-    n_cycles = round(duration * sc.fps)
+    n_cycles = round(duration * fps)
     try:
         for i in range(n_cycles):
-            trace.add(loop.cycle(), keep_images)
+            rec = loop.cycle()
+            trace.add(rec)
+            for cam_id, sample in rec.samples.items():
+                frame = taps[cam_id].last_frame
+                if not sample.standard or frame is None:
+                    trace.add_clipping(cam_id, math.nan, math.nan)
+                    continue
+                trace.add_clipping(cam_id, *clip_fractions(frame.raw, depth[cam_id],
+                                                           floor[cam_id]))
+                if keep_images:
+                    grid.offer(cam_id, rec.t_s, frame.raw)
             if progress is not None and i % 30 == 0:
                 progress((i + 1) / n_cycles)
     finally:
         loop.close()
+    grid.finish()
+    trace.grid_lumas = grid.lumas
+    trace.references = {c: t.references for c, t in taps.items()}
     trace.fits = fits
     trace.controller_errors = errors[0]
     return trace

@@ -1,0 +1,183 @@
+"""What ``lightwell evaluate`` does, behind the command line's options (backend/cli.py)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import typer
+
+from backend.evaluate.report import (
+    format_runs,
+    format_summaries,
+    progress_printer,
+    target_checks,
+)
+from backend.evaluate.results import dumps
+from backend.evaluate.runner import RunResult, RunSpec, evaluate_run
+
+
+@dataclass(frozen=True)
+class EvaluateOptions:
+    """The options of ``lightwell evaluate`` (None: not given)."""
+
+    scenarios: list[str] = field(default_factory=list)
+    modes: list[str] = field(default_factory=list)
+    variants: list[str] = field(default_factory=list)
+    matrix: str | None = None
+    compare: bool = False
+    scene: str | None = None
+    cameras: int | None = None
+    seconds: float | None = None
+    resolution: tuple[int, int] | None = None
+    seed: int | None = None
+    out: Path | None = None
+    as_json: bool = False
+
+
+def choices_text() -> str:
+    """The names ``--scenario``, ``--mode``, ``--variant`` and ``--matrix`` accept."""
+    from backend.evaluate.matrix import available_matrices
+    from controllers import registry
+    from hardware.sim.scenarios import SCENARIOS
+    from hardware.sim.variant import PRESETS
+
+    return "\n\n".join([
+        f"Scenarios: {', '.join(SCENARIOS)}.",
+        f"Modes: {', '.join(registry.names())}.",
+        f"Camera variants: {', '.join(PRESETS)}.",
+        f"Matrices: {', '.join(available_matrices())} (or a path to a .toml file); --compare "
+        "runs 'default' and checks the targets on the worst case over it.",
+    ])
+
+
+def _left_out(scenarios: list[str], scene: str | None, explicit: bool) -> list[str]:
+    """``scenarios`` without those whose radiance map is not here (an error if named)."""
+    from hardware.sim.scenarios import SCENARIOS
+
+    kept = []
+    for name in scenarios:
+        path = SCENARIOS[name].scene_path(scene)
+        if path is not None and not path.is_file():
+            where = f"its radiance map {path} is not here (LIGHTWELL_SCENES_DIR, or --scene FILE)"
+            if explicit:
+                raise typer.BadParameter(f"--scenario {name}: {where}")
+            typer.echo(f"{name}: left out, {where}", err=True)
+            continue
+        kept.append(name)
+    return kept
+
+
+def _check_names(opts: EvaluateOptions) -> None:
+    from controllers import registry
+    from hardware.sim.scenarios import SCENARIOS
+    from hardware.sim.variant import PRESETS
+
+    for flag, values, known in (("--scenario", opts.scenarios, list(SCENARIOS)),
+                                ("--mode", opts.modes, registry.names()),
+                                ("--variant", opts.variants, list(PRESETS))):
+        for name in values:
+            if name not in known:
+                raise typer.BadParameter(f"{flag}: unknown {name!r}; choose from {known}")
+
+
+def _least_duties(specs: list[RunSpec]) -> dict[tuple[str, int], float]:
+    """dark-conduit's least feasible duty for each (variant, seed) pid-consensus runs with."""
+    from backend.evaluate.feasible import least_feasible_duty
+
+    out: dict[tuple[str, int], float] = {}
+    for s in specs:
+        key = (s.variant.name, s.seed)
+        if s.scenario == "dark-conduit" and s.mode == "pid-consensus" and key not in out:
+            out[key] = least_feasible_duty("dark-conduit", cameras=s.cameras,
+                                           resolution=s.resolution, seed=s.seed,
+                                           target=s.target, variant=s.variant)
+    return out
+
+
+def run_evaluate(opts: EvaluateOptions) -> None:
+    _check_names(opts)
+    if opts.matrix is not None or opts.compare:
+        _run_matrix(opts)
+        return
+    scenarios = _left_out(list(opts.scenarios), opts.scene, explicit=True)
+    if not scenarios:
+        raise typer.BadParameter("give --scenario NAME, --matrix NAME or --compare")
+    from hardware.sim.variant import CameraVariant, get_variant
+
+    variants = [get_variant(v) for v in opts.variants] or [CameraVariant()]
+    specs = [RunSpec(scenario=sc, mode=m, variant=v, seed=opts.seed or 0,
+                     cameras=opts.cameras or 4, resolution=opts.resolution or (400, 276),
+                     seconds=opts.seconds, scene_file=opts.scene)
+             for sc in scenarios for m in (opts.modes or ["pid-consensus"]) for v in variants]
+    results = []
+    for spec in specs:
+        progress = None if opts.as_json else progress_printer(spec.label)
+        results.append(evaluate_run(spec, out_dir=opts.out, progress=progress))
+        if progress is not None:
+            print(file=sys.stderr)
+    if opts.as_json:
+        typer.echo(dumps(results[0] if len(results) == 1 else {"runs": results}, indent=2))
+    else:
+        typer.echo(format_runs(results))
+
+
+def _run_matrix(opts: EvaluateOptions) -> None:
+    from backend.evaluate.matrix import MatrixError, load_matrix
+    from backend.evaluate.summary import summarize_modes
+
+    name = opts.matrix or "default"
+    try:
+        matrix = load_matrix(
+            name, modes=opts.modes or None, scenarios=opts.scenarios or None,
+            variants=opts.variants or None, cameras=opts.cameras, seconds=opts.seconds,
+            resolution=opts.resolution, seeds=[opts.seed] if opts.seed is not None else None)
+    except MatrixError as exc:
+        raise typer.BadParameter(f"--matrix: {exc}") from None
+    kept = _left_out(matrix.scenarios, opts.scene, explicit=bool(opts.scenarios))
+    specs = [s.model_copy(update={"scene_file": opts.scene}) for s in matrix.specs()
+             if s.scenario in kept]
+    lines = None
+    if opts.out is not None:
+        opts.out.mkdir(parents=True, exist_ok=True)
+        lines = (opts.out / "runs.jsonl").open("w", encoding="utf-8")
+    started = time.perf_counter()
+    results: list[RunResult] = []
+    try:
+        for i, spec in enumerate(specs, 1):
+            result = evaluate_run(spec, out_dir=opts.out)
+            results.append(result)
+            line = dumps(result)
+            if lines is not None:
+                lines.write(line + "\n")
+                lines.flush()
+            if opts.as_json:
+                typer.echo(line)
+            else:
+                m = result.metrics
+                settle = "never" if m.settle_ms is None else f"{m.settle_ms:.0f} ms"
+                typer.echo(f"[{i}/{len(specs)}] {spec.label}: settle {settle}, "
+                           f"{result.elapsed_s:.1f} s", err=True)
+    finally:
+        if lines is not None:
+            lines.close()
+    summaries = summarize_modes(results)
+    checks: list[str] = []
+    if opts.compare:
+        least = _least_duties(specs)
+        checks = target_checks(results, least_duty=least)
+    elapsed_s = time.perf_counter() - started
+    if opts.out is not None:
+        (opts.out / "summary.json").write_text(dumps(
+            {"matrix": matrix.name, "runs": len(results), "elapsed_s": elapsed_s,
+             "summary": summaries, "targets": checks}, indent=2), encoding="utf-8")
+    if opts.as_json:
+        typer.echo(dumps({"matrix": matrix.name, "runs": len(results), "elapsed_s": elapsed_s,
+                          "summary": summaries, "targets": checks}))
+        return
+    typer.echo(format_summaries(summaries))
+    typer.echo(f"\n{len(results)} runs of matrix {matrix.name!r} in {elapsed_s:.0f} s")
+    if checks:
+        typer.echo("\nTargets (worst case over the matrix):\n" + "\n".join(checks))

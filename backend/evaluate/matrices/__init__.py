@@ -1,0 +1,1 @@
+"""Evaluation matrices shipped with the project (TOML; see backend/evaluate/matrix.py)."""
