@@ -34,30 +34,31 @@ from hardware.sim.scenarios import Scenario, get_scenario
 from hardware.sim.variant import CameraVariant, mismatch_factors
 
 KNOWN_STACKS: dict[str, StackOptions] = {"memorial": MEMORIAL_OPTIONS}
-"""Options of the stacks in the shared data folder, by folder name under it."""
+"""Options of the stacks in :func:`stacks_dir`, by folder name under it."""
 
 DEFAULT_SCENARIO = "memorial-emulated"
 
 
-def data_dir() -> Path:
-    """The shared real-data folder: ``$LIGHTWELL_DATA_DIR`` or ``<project>/../shared/data``."""
-    env = os.environ.get("LIGHTWELL_DATA_DIR")
+def stacks_dir() -> Path:
+    """The folder of stack folders: ``$LIGHTWELL_STACKS_DIR`` or ``<project>/../shared/data``
+    (the shared real data, ../shared/data/README.md)."""
+    env = os.environ.get("LIGHTWELL_STACKS_DIR")
     if env:
         return Path(env).expanduser()
     return Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
 
 def default_stack_dir(scenario: str = DEFAULT_SCENARIO) -> Path:
-    """The scenario's own stack folder (its ``scene_file``, relative to the data folder)."""
+    """The scenario's own stack folder (its ``scene_file``, relative to :func:`stacks_dir`)."""
     sc = get_scenario(scenario)
     path = Path(sc.scene_file or "memorial")
-    return path if path.is_absolute() else data_dir() / path
+    return path if path.is_absolute() else stacks_dir() / path
 
 
 def options_for(folder: Path) -> StackOptions:
-    """:data:`KNOWN_STACKS` options when ``folder`` is that stack of the data folder."""
+    """:data:`KNOWN_STACKS` options when ``folder`` is that stack of :func:`stacks_dir`."""
     for name, opts in KNOWN_STACKS.items():
-        known = data_dir() / name
+        known = stacks_dir() / name
         if known.is_dir() and folder.is_dir() and folder.resolve() == known.resolve():
             return opts
     return StackOptions()
@@ -162,7 +163,7 @@ def _resolve_folder(stack_dir: str | Path | None, scenario: str) -> Path:
     if not folder.is_dir():
         raise StackError(f"{scenario}: its stack folder {folder} is not here; pass --stack DIR "
                          "(a folder of bracketed images and a times file such as "
-                         "shutter_times.txt), or set LIGHTWELL_DATA_DIR")
+                         "shutter_times.txt), or set LIGHTWELL_STACKS_DIR")
     return folder
 
 

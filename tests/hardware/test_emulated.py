@@ -388,7 +388,7 @@ def test_variants_the_emulated_camera_can_and_cannot_apply(stack_dir: Path) -> N
 
 
 def test_missing_stack_says_pass_stack(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("LIGHTWELL_DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("LIGHTWELL_STACKS_DIR", str(tmp_path))
     with pytest.raises(StackError, match=r"memorial is not here; pass --stack DIR"):
         build_emulated_rig()
     with pytest.raises(StackError, match=r"--stack .*nowhere: no such folder"):
