@@ -11,11 +11,15 @@ event and ignored: it must not crash the worker, or a sticky command would crash
 When the API process dies (its pid is no longer our parent) the worker stops by itself — light to
 its safe state, cameras closed — instead of driving the hardware unsupervised. ``sim-fault`` and
 ``sim-light-fault`` inject faults into simulated hardware (tests, demonstrations).
+
+The worker first raises its CPU priority above the API's and starts a session of its own
+(:mod:`backend.worker.priority`; a ``worker-priority`` event says what is in force), so signals
+sent to the API's process group do not reach it: the API process stops it (``stop``, then
+SIGTERM/SIGKILL by pid), and an orphaned worker stops by itself as above.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import queue
@@ -23,7 +27,7 @@ import signal
 import time
 from typing import Any
 
-from backend.control_state import ControlState
+from backend.control_state import ControlState, start_state
 from backend.loop.engine import ControlLoop
 from backend.rig import RigConfig, open_rig
 from backend.telemetry import Event
@@ -86,7 +90,9 @@ def worker_main(
 ) -> None:
     """Entry point of the worker process (module-level so ``spawn`` can import it)."""
     from backend.runtime import single_threaded_blas
+    from backend.worker.priority import raise_priority
 
+    priority = raise_priority()  # first: every thread made from here on inherits it
     single_threaded_blas()
     parent_pid = os.getppid()
     stopping = {"now": False}
@@ -95,12 +101,10 @@ def worker_main(
         stopping["now"] = True
 
     signal.signal(signal.SIGTERM, _stop)
-    # the control loop outranks the API and the dashboard for the CPU, where permitted
-    with contextlib.suppress(OSError):
-        os.setpriority(os.PRIO_PROCESS, 0, -5)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the API process decides; it sends "stop"
     rig = RigConfig.model_validate_json(rig_json)
-    state = ControlState.model_validate_json(state_json)
+    # a state this worker cannot run would crash every restart: the rig's [control] instead
+    state, refused = start_state(state_json, rig.camera_ids, rig.control)
     initial = {k: CameraSettings(**v) for k, v in json.loads(settings_json).items()}
     outbox = Outbox(telemetry_q)
     hardware = open_rig(rig)
@@ -114,6 +118,12 @@ def worker_main(
                        grab_timeout_s=rig.grab_timeout_s, progress=beat)
     loop.event("info", "worker-start", f"worker started (pid in heartbeat); light at safe duty "
                f"{safe_duty}", safe_duty=safe_duty)
+    loop.event("info" if priority.ok else "warning", "worker-priority", priority.describe(),
+               nice=priority.nice, autogroup_nice=priority.autogroup_nice,
+               own_session=priority.own_session, refused=priority.refused)
+    if refused is not None:
+        loop.event("error", "command-rejected", f"state: {refused}; running the rig's "
+                   "[control] instead", command="state")
     try:
         while not stopping["now"]:
             while True:
