@@ -35,6 +35,8 @@ class EvaluateOptions:
     seed: int | None = None
     out: Path | None = None
     as_json: bool = False
+    stack: Path | None = None
+    """Bracketed stack folder for emulated scenarios (memorial-emulated)."""
 
 
 def choices_text() -> str:
@@ -53,21 +55,43 @@ def choices_text() -> str:
     ])
 
 
-def _left_out(scenarios: list[str], scene: str | None, explicit: bool) -> list[str]:
-    """``scenarios`` without those whose radiance map is not here (an error if named)."""
+def _missing_data(name: str, scene: str | None, stack: Path | None) -> str | None:
+    """Why scenario ``name`` cannot run here (its radiance map or stack is absent), or None."""
     from hardware.sim.scenarios import SCENARIOS
 
+    sc = SCENARIOS[name]
+    if sc.scene_kind == "emulated":
+        from hardware.emulated import default_stack_dir
+
+        folder = stack if stack is not None else default_stack_dir(name)
+        if not folder.is_dir():
+            return (f"its stack folder {folder} is not here (LIGHTWELL_STACKS_DIR, or "
+                    "--stack DIR)")
+        return None
+    path = sc.scene_path(scene)
+    if path is not None and not path.is_file():
+        return f"its radiance map {path} is not here (LIGHTWELL_SCENES_DIR, or --scene FILE)"
+    return None
+
+
+def _left_out(scenarios: list[str], opts: EvaluateOptions, explicit: bool) -> list[str]:
+    """``scenarios`` without those whose data is not here (an error if named)."""
     kept = []
     for name in scenarios:
-        path = SCENARIOS[name].scene_path(scene)
-        if path is not None and not path.is_file():
-            where = f"its radiance map {path} is not here (LIGHTWELL_SCENES_DIR, or --scene FILE)"
+        where = _missing_data(name, opts.scene, opts.stack)
+        if where is not None:
             if explicit:
                 raise typer.BadParameter(f"--scenario {name}: {where}")
             typer.echo(f"{name}: left out, {where}", err=True)
             continue
         kept.append(name)
     return kept
+
+
+def _stack_for(scenario: str, stack: Path | None) -> Path | None:
+    from hardware.sim.scenarios import SCENARIOS
+
+    return stack if SCENARIOS[scenario].scene_kind == "emulated" else None
 
 
 def _check_names(opts: EvaluateOptions) -> None:
@@ -102,7 +126,8 @@ def run_evaluate(opts: EvaluateOptions) -> None:
     if opts.matrix is not None or opts.compare:
         _run_matrix(opts)
         return
-    scenarios = _left_out(list(opts.scenarios), opts.scene, explicit=True)
+    named = list(opts.scenarios) or (["memorial-emulated"] if opts.stack is not None else [])
+    scenarios = _left_out(named, opts, explicit=True)
     if not scenarios:
         raise typer.BadParameter("give --scenario NAME, --matrix NAME or --compare")
     from hardware.sim.variant import CameraVariant, get_variant
@@ -110,7 +135,8 @@ def run_evaluate(opts: EvaluateOptions) -> None:
     variants = [get_variant(v) for v in opts.variants] or [CameraVariant()]
     specs = [RunSpec(scenario=sc, mode=m, variant=v, seed=opts.seed or 0,
                      cameras=opts.cameras or 4, resolution=opts.resolution or (400, 276),
-                     seconds=opts.seconds, scene_file=opts.scene)
+                     seconds=opts.seconds, scene_file=opts.scene,
+                     stack_dir=_stack_for(sc, opts.stack))
              for sc in scenarios for m in (opts.modes or ["pid-consensus"]) for v in variants]
     results = []
     for spec in specs:
@@ -136,9 +162,13 @@ def _run_matrix(opts: EvaluateOptions) -> None:
             resolution=opts.resolution, seeds=[opts.seed] if opts.seed is not None else None)
     except MatrixError as exc:
         raise typer.BadParameter(f"--matrix: {exc}") from None
-    kept = _left_out(matrix.scenarios, opts.scene, explicit=bool(opts.scenarios))
-    specs = [s.model_copy(update={"scene_file": opts.scene}) for s in matrix.specs()
-             if s.scenario in kept]
+    kept = _left_out(matrix.scenarios, opts, explicit=bool(opts.scenarios))
+    for sc, var, fields in matrix.unsupported():
+        typer.echo(f"{sc} x {var}: left out, the emulated camera cannot change {fields}",
+                   err=True)
+    specs = [s.model_copy(update={"scene_file": opts.scene,
+                                  "stack_dir": _stack_for(s.scenario, opts.stack)})
+             for s in matrix.specs() if s.scenario in kept]
     lines = None
     if opts.out is not None:
         opts.out.mkdir(parents=True, exist_ok=True)

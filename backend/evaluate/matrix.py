@@ -123,15 +123,35 @@ class Matrix(BaseModel):
         found = [PRESETS[n].model_copy(deep=True) for n in self.variants] + list(self.variant)
         return found or [CameraVariant()]
 
+    def unsupported(self) -> list[tuple[str, str, list[str]]]:
+        """(scenario, variant, fields) pairs left out: a variant changing what an emulated
+        scenario cannot change (its real images have their own response and lens)."""
+        from hardware.sim.scenarios import SCENARIOS
+
+        out = []
+        for sc in self.scenarios:
+            if SCENARIOS[sc].scene_kind != "emulated":
+                continue
+            from hardware.emulated.rig import unsupported_variant_fields
+
+            for var in self.all_variants():
+                fields = list(unsupported_variant_fields(var, SCENARIOS[sc]))
+                if fields:
+                    out.append((sc, var.name, fields))
+        return out
+
     def specs(self) -> list[RunSpec]:
-        """Every run, scenario by scenario, then mode, variant and seed."""
+        """Every run, scenario by scenario, then mode, variant and seed (without the skipped
+        (scenario, mode) pairs and the :meth:`unsupported` (scenario, variant) ones)."""
         skip = set(self.skip)
+        unsupported = {(sc, var) for sc, var, _ in self.unsupported()}
         return [
             RunSpec(scenario=sc, mode=mode, variant=var, seed=seed,
                     params=self.params.get(mode, {}), cameras=self.cameras,
                     resolution=self.resolution, seconds=self.seconds, target=self.target)
             for sc in self.scenarios for mode in self.modes if (sc, mode) not in skip
-            for var in self.all_variants() for seed in self.seeds
+            for var in self.all_variants() if (sc, var.name) not in unsupported
+            for seed in self.seeds
         ]
 
 
