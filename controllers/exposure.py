@@ -10,9 +10,11 @@ so far, then the gain ramps up to stage i's gain at that time.
 from __future__ import annotations
 
 import math
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from controllers.flicker import avoid_flicker
 from controllers.types import CameraSettings
 
 
@@ -26,15 +28,34 @@ def gain_factor(gain_db: float) -> float:
     return 10.0 ** (gain_db / 20.0)
 
 
+#: Bounds of any exposure time or gain a model accepts (10 s; 60 dB): finite, as every float
+#: of every model here (``allow_inf_nan=False``).
+MAX_EXPOSURE_US = 1e7
+MAX_GAIN_DB = 60.0
+StageExposureUs = Annotated[float, Field(gt=0, le=MAX_EXPOSURE_US)]
+StageGainDb = Annotated[float, Field(ge=0, le=MAX_GAIN_DB)]
+#: One (exposure_us, gain_db) stage of an exposure plan.
+Stage = tuple[StageExposureUs, StageGainDb]
+MAX_STAGES = 32
+
+
 class ExposureLimits(BaseModel):
     """Operating caps. Defaults are seed 000's: 6000 µs (motion blur) and 17 dB (noise)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    exposure_min_us: float = Field(20.0, gt=0)
-    exposure_max_us: float = Field(6000.0, gt=0)
-    gain_min_db: float = Field(0.0, ge=0)
-    gain_max_db: float = Field(17.0, ge=0)
+    exposure_min_us: float = Field(20.0, gt=0, le=MAX_EXPOSURE_US)
+    exposure_max_us: float = Field(6000.0, gt=0, le=MAX_EXPOSURE_US)
+    gain_min_db: float = Field(0.0, ge=0, le=MAX_GAIN_DB)
+    gain_max_db: float = Field(17.0, ge=0, le=MAX_GAIN_DB)
+    flicker_hz: Literal[0, 50, 60, "auto"] = Field(
+        0, description="mains frequency of the lamps (exposure times >= its half-period snap "
+                       "to whole half-periods); 'auto': detected from the frames; 0: off")
+
+    @property
+    def mains_hz(self) -> int:
+        """The mains frequency plans avoid now (0 while 'auto' has detected nothing)."""
+        return self.flicker_hz if isinstance(self.flicker_hz, int) else 0
 
     @model_validator(mode="after")
     def _ordered(self) -> ExposureLimits:
@@ -66,10 +87,10 @@ class ExposurePlan(BaseModel):
     to its cap, then gain — the priority seed 000, Section IV-E reads.
     """
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     limits: ExposureLimits = Field(default_factory=ExposureLimits)
-    stages: list[tuple[float, float]] = Field(default_factory=list)
+    stages: list[Stage] = Field(default_factory=list, max_length=MAX_STAGES)
 
     @model_validator(mode="after")
     def _check_stages(self) -> ExposurePlan:
@@ -99,9 +120,15 @@ class ExposurePlan(BaseModel):
         return self.limits.max_value_us
 
     def split(self, value_us: float) -> CameraSettings:
-        """(exposure_us, gain_db) for exposure value ``value_us``, clamped to the limits."""
+        """(exposure_us, gain_db) for exposure value ``value_us``, clamped to the limits; with a
+        mains frequency in the limits, times of at least its half-period are whole multiples
+        of it (:func:`controllers.flicker.avoid_flicker`)."""
         if not math.isfinite(value_us):
             raise ValueError(f"exposure value must be finite, got {value_us!r}")
+        return avoid_flicker(self._split(value_us), self.limits.mains_hz,
+                             self.limits.gain_max_db)
+
+    def _split(self, value_us: float) -> CameraSettings:
         lim = self.limits
         value = min(max(value_us, lim.min_value_us), lim.max_value_us)
         gain_db = lim.gain_min_db

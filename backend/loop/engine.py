@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from backend.control_state import ControlState
+from backend.loop.flicker_watch import FlickerWatch
 from backend.loop.observe import Observer
 from backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
 from backend.telemetry import (
@@ -112,6 +113,7 @@ class ControlLoop:
         self.light = light
         self.clock = clock
         self.limits = limits
+        self.flicker = FlickerWatch() if limits.flicker_hz == "auto" else None
         self.sink: Sink = sink or (lambda _msg: None)
         self.grab_timeout_s = grab_timeout_s
         self.progress = progress or (lambda: None)
@@ -143,7 +145,8 @@ class ControlLoop:
         return ControlConfig(
             cameras=list(self.cameras), masters=state.masters,
             target_brightness=state.target_brightness, brightness_method=state.brightness_method,
-            limits=self.limits, has_light=self.light is not None,
+            limits=self.flicker.limits(self.limits) if self.flicker else self.limits,
+            has_light=self.light is not None,
         )
 
     def _make_controller(self, state: ControlState) -> Controller:
@@ -293,6 +296,10 @@ class ControlLoop:
             self._last_seq[cam_id] = frame.sequence
         observed = self.observer.observe_many(frames, duty_in_force)
         observations = {c: o for c, (o, _) in observed.items()}
+        if self.flicker is not None and (hz := self.flicker.observe(observations.values())):
+            self.controller.set_config(self._config(self.state))
+            self.event("info", "flicker-detected", f"lamp flicker from {hz} Hz mains detected: "
+                       f"exposure times snap to multiples of {1e3 / (2 * hz):g} ms", mains_hz=hz)
         raws = {c: r for c, (_, r) in observed.items()}
         self.missed_cycles += missed
 
