@@ -72,8 +72,8 @@ class Window:
 def layout_windows(image_hw: tuple[int, int], count: int, aspect: float,
                    scale: float = 0.75) -> list[Window]:
     """``count`` windows of width/height ``aspect`` side by side on the grid (columns × rows)
-    that gives the largest windows; each ``scale`` times the largest fitting its cell and
-    centred in it. Cameras fill the grid row by row."""
+    that gives the largest windows (at a tie, the one with more columns); each ``scale`` times
+    the largest fitting its cell and centred in it. Cameras fill the grid row by row."""
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
     if not (aspect > 0 and math.isfinite(aspect)):
@@ -85,7 +85,7 @@ def layout_windows(image_hw: tuple[int, int], count: int, aspect: float,
     for cols in range(1, count + 1):
         rows = math.ceil(count / cols)
         width = min(img_w / cols, img_h / rows * aspect)
-        if best is None or width > best[0] + 1e-9:
+        if best is None or width >= best[0] - 1e-9:  # at a tie, more columns
             best = (width, cols, rows)
     assert best is not None
     width_f, cols, rows = best

@@ -407,6 +407,24 @@ def test_registry_backend_emulated(stack_dir: Path) -> None:
         backend.validate({"stack_dir": str(stack_dir), "position": 2, "of": 2})
 
 
+def test_rig_file_cameras_of_backend_emulated(stack_dir: Path) -> None:
+    from backend.rig import open_rig, parse_rig
+
+    params = {"stack_dir": str(stack_dir), "resolution": [16, 12], "real_time": False}
+    rig = parse_rig({"cameras": [{"id": "left", "backend": "emulated",
+                                  "params": {**params, "position": 0, "of": 2}},
+                                 {"id": "right", "backend": "emulated",
+                                  "params": {**params, "position": 1, "of": 2}}]})
+    hw = open_rig(rig)
+    try:
+        left, right = hw.cameras["left"], hw.cameras["right"]
+        assert isinstance(left, EmulatedCamera) and hw.light is None
+        assert left.window.centre_x < right.window.centre_x  # side by side
+        assert left.grab().raw.shape == (12, 16)
+    finally:
+        hw.close()
+
+
 # ------------------------------------------------------------------------ the Memorial stack
 @needs_memorial
 @pytest.mark.slow
