@@ -1,9 +1,14 @@
 """The operator-visible control state and the one path that changes it.
 
 Dashboard and REST both call :func:`updated_state`: it validates a partial update (mode from the
-controller registry, target 1–254, method, masters among the rig's cameras, per-mode parameters
-through the controller's ``Params`` model, vignette switches) and returns a new state, or raises
-``ValueError`` naming the field — in which case nothing changes.
+controller registry, target 1–254, method, masters among the rig's cameras (each once), per-mode
+parameters through the controller's ``Params`` model, vignette switches) and returns a new state,
+or raises ``ValueError`` naming the field — in which case nothing changes.
+
+The result is checked as the worker will receive it: serialised to JSON, parsed back, and every
+mode's parameters validated again (:func:`check_as_received`). NaN, ±Infinity (JSON has neither:
+they would arrive as ``null``) and values beyond a model's bounds are refused here, so the API
+never answers 200 to a state the worker would reject.
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from controllers import registry
 from controllers.exposure import ExposureLimits
@@ -19,17 +24,25 @@ from controllers.manual import ManualParams
 
 
 class ControlState(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    mode: str = "pid-consensus"
+    mode: str = Field("pid-consensus", max_length=64)
     target_brightness: float = Field(64.0, ge=1.0, le=254.0)
     brightness_method: Literal["mean", "median"] = "mean"
-    masters: list[str] = Field(default_factory=list)
+    masters: list[str] = Field(default_factory=list, max_length=64)
     params: dict[str, dict[str, Any]] = Field(
         default_factory=dict, description="per-mode parameters, by mode name"
     )
     vignette_enabled: bool = True
     vignette_mode: Literal["exact", "paper"] = "exact"
+
+    @field_validator("masters")
+    @classmethod
+    def _masters_once(cls, value: list[str]) -> list[str]:
+        repeated = sorted({m for m in value if value.count(m) > 1})
+        if repeated:
+            raise ValueError(f"each camera may be named once, repeated: {repeated}")
+        return value
 
     def mode_params(self, mode: str | None = None) -> dict[str, Any]:
         return dict(self.params.get(mode or self.mode, {}))
@@ -78,7 +91,9 @@ def updated_state(
                 validated.check_limits(limits)
             except ValueError as exc:
                 raise ValueError(f"params.{exc}") from None
-        data["params"] = {**state.params, owner: validated.model_dump(exclude_defaults=True)}
+        # JSON types (lists, not tuples): the state compares equal to what the worker receives
+        data["params"] = {**state.params,
+                          owner: validated.model_dump(mode="json", exclude_defaults=True)}
     try:
         new = ControlState.model_validate(data)
     except ValidationError as exc:
@@ -86,4 +101,44 @@ def updated_state(
     bad = [m for m in new.masters if m not in cameras]
     if bad:
         raise ValueError(f"masters: unknown camera id(s) {bad}; cameras are {list(cameras)}")
+    check_as_received(new)
     return new
+
+
+def check_as_received(state: ControlState) -> ControlState:
+    """``state`` as the worker receives it (JSON, parsed back), every mode's parameters
+    validated by its ``Params`` model; ValueError naming the field when anything fails or
+    does not survive the trip unchanged."""
+    try:
+        received = ControlState.model_validate_json(state.model_dump_json())
+    except ValidationError as exc:
+        raise ValueError(_first_error(exc)) from None
+    for mode, params in received.params.items():
+        try:
+            cls = registry.get(mode)
+        except KeyError:
+            raise ValueError(f"params.{mode}: unknown mode {mode!r}") from None
+        try:
+            cls.Params.model_validate(params)
+        except ValidationError as exc:
+            raise ValueError(_first_error(exc, f"params.{mode}")) from None
+    if received != state:
+        raise ValueError("params: a value does not survive the JSON the worker receives "
+                         "(NaN or Infinity?)")
+    return received
+
+
+def start_state(state_json: str, cameras: Sequence[str],
+                fallback: ControlState) -> tuple[ControlState, str | None]:
+    """The state a starting worker runs: ``state_json`` when it holds up as an update would
+    (finite, bounded, a known mode, masters among ``cameras``), else ``fallback`` (the rig's
+    ``[control]``) and the reason — a state the worker cannot run must not crash every restart."""
+    try:
+        state = check_as_received(ControlState.model_validate_json(state_json))
+        registry.get(state.mode)
+        bad = [m for m in state.masters if m not in cameras]
+        if bad:
+            raise ValueError(f"masters: unknown camera id(s) {bad}")
+    except (ValueError, KeyError) as exc:  # pydantic's ValidationError is a ValueError
+        return fallback, str(exc).splitlines()[0][:300]
+    return state, None

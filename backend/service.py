@@ -36,6 +36,9 @@ log = logging.getLogger("lightwell")
 
 ControlListener = Callable[[ControlState], None]
 
+# the event kind that marks a run ended by Service.close (a clean shutdown) rather than by Stop
+RUN_SHUTDOWN_EVENT = "run-shutdown"
+
 # The writer waits this long on a locked SQLite file before reporting it (then retries with
 # backoff, buffering meanwhile); API requests keep the storage default (5 s) and wait it out.
 WRITER_BUSY_TIMEOUT_MS = 500
@@ -78,6 +81,8 @@ class Service:
         self.pruner = Pruner(self.engine, RetentionPolicy(settings.retention_idle_s,
                                                           settings.retention_run_days))
         self.storage_error: str | None = None
+        self.rejected_commands = 0  # commands the worker refused (command-rejected events)
+        self.control_rejected: str | None = None  # why the worker does not run self.state
         self.hub = TelemetryHub()
         restored, refused = load_state(settings.data_dir, rig.control, rig.camera_ids,
                                        rig.limits)
@@ -252,7 +257,12 @@ class Service:
                     "run_id": run_id, "t_s": msg.t_s, "duty": msg.duty, "power_w": msg.power_w,
                     "current_a": msg.current_a, "bus_voltage_v": msg.bus_voltage_v,
                     "temperature_c": msg.temperature_c, "fault": msg.fault})
+            elif isinstance(msg, LoopStatus):
+                if self.control_rejected is not None and msg.control == self.state.model_dump():
+                    self.control_rejected = None  # the worker runs the service's state again
             elif isinstance(msg, Event):
+                if msg.kind == "command-rejected":
+                    self._note_rejection(msg)
                 self.writer.put_row(storage.Event, {
                     "run_id": run_id, "t_s": msg.t_s, "level": msg.level, "kind": msg.kind,
                     "message": msg.message, "data": msg.data or None})
@@ -265,6 +275,13 @@ class Service:
                 self._last_diagnostic_t_s = msg.t_s
                 self.writer.put_row(storage.Diagnostic, {
                     "run_id": run_id, "t_s": msg.t_s, "mode": msg.mode, "data": msg.data})
+
+    def _note_rejection(self, msg: Event) -> None:
+        """A command the worker refused: counted; a refused state also fails readiness until
+        the worker runs the service's state (what /status shows) again."""
+        self.rejected_commands += 1
+        if (msg.data or {}).get("command") == "state":
+            self.control_rejected = msg.message
 
     def _store_calibration(self, msg: CalibrationResult) -> None:
         if msg.error:
@@ -295,7 +312,9 @@ class Service:
         return {
             "worker": {"state": self.supervisor.worker_state, "pid": self.supervisor.pid,
                        "restarts": self.supervisor.restarts,
-                       "heartbeat_age_s": self.supervisor.heartbeat_age_s},
+                       "heartbeat_age_s": self.supervisor.heartbeat_age_s,
+                       "rejected_commands": self.rejected_commands,
+                       "control_rejected": self.control_rejected},
             "mode": self.state.mode,
             "control": self.state.model_dump(mode="json"),
             "cycle": st.cycle if st else 0,
@@ -316,7 +335,11 @@ class Service:
         age = self.supervisor.heartbeat_age_s
         alive = self.supervisor.worker_state == "running" and age is not None and age < 2.0
         cams_ok = any(c["online"] for c in status["cameras"].values())
-        return alive and cams_ok, {"worker_alive": alive, "cameras": status["cameras"]}
+        control_ok = self.control_rejected is None
+        return alive and cams_ok and control_ok, {
+            "worker_alive": alive, "cameras": status["cameras"],
+            "control_rejected": self.control_rejected,
+            "rejected_commands": self.rejected_commands}
 
     def on_close(self, fn: Callable[[], None]) -> None:
         """Call ``fn`` when the service closes (the dashboard stops with it)."""
@@ -331,6 +354,10 @@ class Service:
             fn()
         self.supervisor.stop()
         if self.run_id is not None:
+            # the run's own event (stored with its run_id) says it ended by the shutdown, not
+            # by an operator: the run's status stays "completed" (the database knows no other)
+            self._record_event("info", RUN_SHUTDOWN_EVENT,
+                               f"run {self.run_id} ended by the service shutting down")
             with contextlib.suppress(storage.StorageError):
                 self.stop_run("completed")
         self.pruner.stop()

@@ -35,7 +35,7 @@ from controllers.base import ControlConfig, Controller
 from controllers.bracket_fit import Fit, Seed, downsample, fit_step
 from controllers.bracket_pattern import LevelTracker, level_exposure, parse_pattern
 from controllers.crf import ResponseCurve
-from controllers.exposure import ExposurePlan
+from controllers.exposure import MAX_STAGES, ExposurePlan, Stage
 from controllers.gpr import GPParams
 from controllers.registry import register
 from controllers.synthesis import synthesis_luts
@@ -43,9 +43,10 @@ from controllers.types import CameraSettings, Decision, Observation
 
 
 class BracketingParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    pattern: str = Field("4", description="'4' = SUSO, '6' = SSUSSO, or any string of S/U/O")
+    pattern: str = Field("4", max_length=64,
+                         description="'4' = SUSO, '6' = SSUSSO, or any string of S/U/O")
     ratio_mu: float = Field(4.0, gt=1.0, le=64.0, description="e_std = μ·e_ue, e_oe = μ·e_std")
     n_synthetic: int = Field(20, ge=1, le=200)
     alpha: float = Field(0.3, gt=0.0, le=1.0, description="Eq. 7 uncertainty ratio")
@@ -59,11 +60,12 @@ class BracketingParams(BaseModel):
     illumination_threshold: float = Field(0.02, ge=0.0, le=1.0)
     ratio_threshold: float = Field(0.03, ge=0.0, le=1.0)
     shared: bool = False
-    stages: list[tuple[float, float]] = Field(default_factory=list)
-    response: str | None = Field(None, description="ResponseCurve JSON; None: gamma 2.2")
+    stages: list[Stage] = Field(default_factory=list, max_length=MAX_STAGES)
+    response: str | None = Field(None, max_length=200_000,
+                                 description="ResponseCurve JSON; None: gamma 2.2")
     scene_change_threshold: float = Field(
-        0.25, gt=0, description="relative miss of a frame's predicted brightness that marks "
-        "the older seeds stale",
+        0.25, gt=0, le=100, description="relative miss of a frame's predicted brightness that "
+        "marks the older seeds stale",
     )
     light: bool = False
     light_step: float = Field(0.05, gt=0, le=1)

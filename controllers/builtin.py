@@ -21,11 +21,11 @@ from controllers.types import Decision, Observation
 
 
 class BuiltinParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     gain: float = Field(0.5, gt=0, le=1, description="fraction of the error in stops per frame")
     duty: float = Field(1.0, ge=0, le=1, description="static light duty")
-    max_step_stops: float = Field(2.0, gt=0)
+    max_step_stops: float = Field(2.0, gt=0, le=8)
 
 
 @register

@@ -45,7 +45,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from controllers import metrics
 from controllers.base import ControlConfig, Controller
-from controllers.exposure import ExposurePlan, exposure_value_us
+from controllers.exposure import MAX_STAGES, ExposurePlan, Stage, exposure_value_us
 from controllers.pid import PIDGains, WindowedPID
 from controllers.registry import register
 from controllers.types import CameraSettings, Decision, Observation
@@ -54,7 +54,7 @@ Priority = Literal["exposure-gain-light", "exposure-light-gain"]
 
 
 class ConsensusParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     shared_settings: bool = Field(
         False, description="True: one exposure for all cameras (Section IV-A); False: each "
@@ -83,8 +83,9 @@ class ConsensusParams(BaseModel):
     light_floor_duty: float = Field(
         0.02, gt=0, le=1, description="'stops': a relative step from duty d moves (d + floor)"
     )
-    stages: list[tuple[float, float]] = Field(
-        default_factory=list, description="exposure plan stages (exposure_us, gain_db)"
+    stages: list[Stage] = Field(
+        default_factory=list, max_length=MAX_STAGES,
+        description="exposure plan stages (exposure_us, gain_db)"
     )
     max_step_stops: float = Field(2.0, gt=0, le=8)
     response_gamma: float = Field(1.0, ge=1.0, le=3.0, description="for X̂ extrapolation")
@@ -95,7 +96,7 @@ class ConsensusParams(BaseModel):
     )
     min_duty: float = Field(0.0, ge=0, le=1)
     max_duty: float = Field(1.0, ge=0, le=1)
-    stale_after_s: float = Field(0.5, gt=0)
+    stale_after_s: float = Field(0.5, gt=0, le=60)
 
 
 @register

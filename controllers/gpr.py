@@ -35,12 +35,12 @@ InputSpace = Literal["log", "linear"]
 class GPParams(BaseModel):
     """Hyperparameters of the GP (the paper's offline-pretrained s and l)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    signal_std: float = Field(1.0, gt=0, description="s: prior standard deviation of H")
-    length_scale: float = Field(1.0, gt=0, description="l, in units of the input space")
+    signal_std: float = Field(1.0, gt=0, le=1e4, description="s: prior standard deviation of H")
+    length_scale: float = Field(1.0, gt=0, le=1e4, description="l, in units of the input space")
     input_space: InputSpace = "log"
-    jitter: float = Field(1e-8, ge=0, description="added to the diagonal as jitter·s²")
+    jitter: float = Field(1e-8, ge=0, le=1, description="added to the diagonal as jitter·s²")
     subtract_mean: bool = Field(False, description="fit y − mean(y) (the paper: zero mean)")
 
 

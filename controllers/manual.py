@@ -13,7 +13,7 @@ from controllers.types import CameraSettings, Decision, Observation
 
 
 class ManualParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     exposure_us: float = Field(3000.0, gt=0, le=1e6)
     gain_db: float = Field(0.0, ge=0, le=48)

@@ -22,16 +22,19 @@ from itertools import pairwise
 
 from pydantic import BaseModel, ConfigDict, Field
 
+MAX_GAIN = 100.0  # any gain above would only saturate the output (and 1e308 overflows it)
+
 
 class PIDGains(BaseModel):
     """Gains and window of one PID (seed 000: k_l = [3e-3, 1e-4, 1e-4], δt = 10)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    kp: float = 3e-3
-    ki: float = 1e-4
-    kd: float = 1e-4
-    window: int = Field(10, ge=1, description="δt: number of past samples in the integral")
+    kp: float = Field(3e-3, ge=0, le=MAX_GAIN)
+    ki: float = Field(1e-4, ge=0, le=MAX_GAIN)
+    kd: float = Field(1e-4, ge=0, le=MAX_GAIN)
+    window: int = Field(10, ge=1, le=10_000,
+                        description="δt: number of past samples in the integral")
 
 
 @dataclass

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
 from fastapi.exception_handlers import http_exception_handler
+from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -22,9 +25,11 @@ from backend.api import (
 )
 from backend.api.allow import AllowHeaderMiddleware
 from backend.api.docs import mount_offline_docs
+from backend.jsonsafe import json_safe
 from backend.service import Service
 
 PREFIX = "/api/v1"
+_FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*")
 
 
 def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
@@ -61,11 +66,18 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
                                              "type": "body_invalid"}]}, status_code=422)
         return await http_exception_handler(request, exc)
 
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        """FastAPI's 422, with inputs JSON cannot carry (NaN, ±Infinity) shown as text."""
+        return JSONResponse({"detail": json_safe(jsonable_encoder(exc.errors()))},
+                            status_code=422)
+
     @app.exception_handler(ValueError)
     async def _bad_value(_request: Request, exc: ValueError) -> JSONResponse:
         """Validation below the API (storage, controllers) names the field: 422, not 500."""
         field = str(exc).split(":", 1)[0].strip()
-        return JSONResponse({"detail": [{"loc": ["query", *field.split(".")], "msg": str(exc),
+        loc = ["query", *field.split(".")] if _FIELD.fullmatch(field) else ["query"]
+        return JSONResponse({"detail": [{"loc": loc, "msg": str(exc),
                                          "type": "value_error"}]}, status_code=422)
 
     return app

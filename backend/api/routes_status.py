@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse, PlainTextResponse
 
 from backend.api.deps import ServiceDep
 from backend.api.schemas import Health, Ready
+from backend.jsonsafe import json_safe
 
 router = APIRouter(tags=["status"])
 
 
 @router.get("/status")
-def get_status(service: ServiceDep) -> dict[str, Any]:
-    return service.status()
+def get_status(service: ServiceDep) -> JSONResponse:
+    return JSONResponse(json_safe(service.status(), as_text=False))  # NaN → null, not a 500
 
 
 @router.get("/health", response_model=Health)

@@ -10,12 +10,12 @@ from pydantic import BaseModel, ConfigDict, Field
 class ControlUpdate(BaseModel):
     """A partial control change; any subset of the fields."""
 
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
-    mode: str | None = None
+    mode: str | None = Field(None, max_length=64)
     target_brightness: float | None = Field(None, ge=1, le=254)
     brightness_method: Literal["mean", "median"] | None = None
-    masters: list[str] | None = None
+    masters: list[str] | None = Field(None, max_length=64)
     params: dict[str, Any] | None = None
     vignette_enabled: bool | None = None
     vignette_mode: Literal["exact", "paper"] | None = None
@@ -33,7 +33,7 @@ class ControlOut(BaseModel):
 
 
 class ManualSettings(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     exposure_us: float = Field(gt=0, le=1e6)
     gain_db: float = Field(ge=0, le=48)
@@ -41,13 +41,13 @@ class ManualSettings(BaseModel):
 
 
 class DutyIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     duty: float = Field(ge=0, le=1)
 
 
 class RunIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     name: str = Field(min_length=1, max_length=200)
 
@@ -85,7 +85,7 @@ class LightOut(BaseModel):
 
 
 class CaptureIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     camera_id: str = Field(min_length=1, max_length=64)
     kind: Literal["response", "vignette"]
@@ -113,3 +113,6 @@ class Ready(BaseModel):
     ready: bool
     worker_alive: bool
     cameras: dict[str, dict[str, bool]]
+    control_rejected: str | None = Field(
+        None, description="why the worker does not run the control state /status shows")
+    rejected_commands: int = Field(0, description="commands the worker refused so far")

@@ -14,6 +14,7 @@ from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
+from backend import jsonsafe
 from backend.api.deps import token_ok
 from backend.telemetry import TOPICS, Telemetry
 
@@ -80,7 +81,8 @@ class Encoder:
     def _on_batch(self, batch: list[Telemetry]) -> None:
         if not self._clients:
             return
-        encoded = [(m.topic, getattr(m, "camera_id", None), json.dumps(m.as_dict()))
+        # strict JSON: a NaN or an overflowed value (kp 1e308 → -inf) is null, never -Infinity
+        encoded = [(m.topic, getattr(m, "camera_id", None), jsonsafe.dumps(m.as_dict()))
                    for m in batch]
         for fn in list(self._clients):
             fn(encoded)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Annotated
 
 import cv2
 import numpy as np
@@ -55,28 +56,32 @@ from controllers.registry import register
 from controllers.synthesis import synthesis_luts
 from controllers.types import CameraSettings, Decision, Observation
 
+SeedValueUs = Annotated[float, Field(gt=0.0, le=1e10)]  # exposure value: µs × gain factor
+Level = Annotated[float, Field(ge=0.0, le=255.0)]
+
 
 class KimParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    seed_exposure_values_us: list[float] | None = Field(
-        None, description="fixed seed exposure values; None: 3 spread over the limits")
+    seed_exposure_values_us: list[SeedValueUs] | None = Field(
+        None, min_length=1, max_length=16,
+        description="fixed seed exposure values; None: 3 spread over the limits")
     bo_iterations: int = Field(10, ge=0, le=100)
-    bo_alpha: float = Field(50.0, gt=0.0, description="GP-MI exploration weight α")
-    gp_signal_std: float = Field(1.0, gt=0.0)
-    gp_length_scale_stops: float = Field(1.5, gt=0.0)
-    gp_noise_std: float = Field(0.05, gt=0.0)
+    bo_alpha: float = Field(50.0, gt=0.0, le=1e6, description="GP-MI exploration weight α")
+    gp_signal_std: float = Field(1.0, gt=0.0, le=1e4)
+    gp_length_scale_stops: float = Field(1.5, gt=0.0, le=100.0)
+    gp_noise_std: float = Field(0.05, gt=0.0, le=100.0)
     exposure_step_stops: float = Field(1 / 3, gt=0.0, le=2.0)
-    gain_step_db: float = Field(1.0, gt=0.0)
-    gain_penalty_per_db: float = Field(0.05, ge=0.0)
+    gain_step_db: float = Field(1.0, gt=0.0, le=60.0)
+    gain_penalty_per_db: float = Field(0.05, ge=0.0, le=100.0)
     metric_width_px: int = Field(94, ge=16, le=1024)
     entropy_window: int = Field(5, ge=2, le=31)
     reseed_low: float = Field(0.8, gt=0.0, lt=1.0)
-    reseed_high: float = Field(1.2, gt=1.0)
-    reseed_period_frames: int | None = Field(None, ge=1)
+    reseed_high: float = Field(1.2, gt=1.0, le=100.0)
+    reseed_period_frames: int | None = Field(None, ge=1, le=1_000_000)
     match_tolerance: float = Field(0.02, gt=0.0, le=0.5)
     seed_timeout_frames: int = Field(8, ge=1, le=100)
-    seed_usable_levels: tuple[float, float] = Field(
+    seed_usable_levels: tuple[Level, Level] = Field(
         (16.0, 240.0), description="mean levels a seed needs to be synthesised from")
 
 

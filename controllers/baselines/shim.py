@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Literal
+from typing import Annotated, Literal
 
 import cv2
 import numpy as np
@@ -104,15 +104,19 @@ def exposure_factor(gamma_hat: float, k_p: float, alpha_up: float = 1.0,
     return 1.0 + alpha * k_p * (1.0 - gamma_hat)
 
 
-class ShimParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+Gamma = Annotated[float, Field(gt=0.0, le=100.0)]
 
-    gammas: list[float] = Field(default_factory=lambda: list(SHIM_GAMMAS), min_length=6)
+
+class ShimParams(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    gammas: list[Gamma] = Field(default_factory=lambda: list(SHIM_GAMMAS), min_length=6,
+                                max_length=64)
     delta: float = Field(0.06, ge=0.0, lt=1.0, description="δ, gradient threshold (m̃ units)")
-    lambda_: float = Field(1e3, gt=0.0, description="λ, sensitivity of the log mapping")
+    lambda_: float = Field(1e3, gt=0.0, le=1e9, description="λ, sensitivity of the log mapping")
     k_p: float = Field(0.5, gt=0.0, le=2.0, description="K_p of the update")
-    alpha_up: float = Field(1.0, gt=0.0, description="α for γ̂ < 1 (exposure up)")
-    alpha_down: float = Field(0.5, gt=0.0, description="α for γ̂ ≥ 1 (exposure down)")
+    alpha_up: float = Field(1.0, gt=0.0, le=100.0, description="α for γ̂ < 1 (exposure up)")
+    alpha_down: float = Field(0.5, gt=0.0, le=100.0, description="α for γ̂ ≥ 1 (exposure down)")
     poly_degree: int = Field(5, ge=1, le=8)
     update: Literal["settled", "every-frame"] = "settled"
     max_wait_frames: int = Field(6, ge=1, le=100)
