@@ -10,7 +10,7 @@ from backend.evaluate.feasible import least_feasible_duty
 from backend.evaluate.matrix import load_matrix
 from backend.evaluate.metrics import summarize
 from backend.evaluate.results import dumps
-from backend.evaluate.run import REFERENCE_EVERY_S, run_scenario
+from backend.evaluate.run import REFERENCE_EVERY_S, SEGMENT_EVENT_KINDS, run_scenario
 from hardware.sim.scenarios import SCENARIOS
 
 RES = (200, 138)
@@ -37,8 +37,8 @@ def test_every_scenario_runs_and_reports_all_metrics(name):
     for refs in trace.references.values():
         assert len(refs) >= SCENARIOS[name].seconds / REFERENCE_EVERY_S - 1
         assert all(r.target is not None for r in refs)  # pid-consensus seeks the target
-    switches = [e.at_s for e in SCENARIOS[name].events if e.kind == "light_switch"]
-    assert len(m.segments) == max(1, len(switches))
+    abrupt = [e.at_s for e in SCENARIOS[name].events if e.kind in SEGMENT_EVENT_KINDS]
+    assert len(m.segments) == max(1, len(abrupt))  # one per light switch or pan
     assert not m.orb_cap_hit
 
 
