@@ -79,6 +79,7 @@ class SimTalonSrx:
         self._model_s: float | None = None
         self.enable_frames = 0
         self.control_frames = 0
+        self.status_sent = 0  # sets of status frames sent (Status_1, 2 and 4 each)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._notifier: can.Notifier | None = None
@@ -225,13 +226,15 @@ class SimTalonSrx:
 
     def _run(self) -> None:
         while not self._stop.wait(self.params.status_period_s):
-            for msg in self.step():
+            messages = self.step()
+            for msg in messages:
                 try:
                     self._bus.send(msg)
                 except can.CanError as exc:  # bus gone: stop sending, as an unplugged Talon
                     if not self._stop.is_set():
                         log.warning("simulated Talon SRX stops sending status: %s", exc)
                     return
+            self.status_sent += bool(messages)
 
     def start(self) -> SimTalonSrx:
         if self._thread is not None:

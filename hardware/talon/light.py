@@ -2,13 +2,17 @@
 
 Seed 000, Sec. V-A: the LED bar is driven 0..24 V by the Talon's 15 kHz PWM, set as a duty in
 [0, 1]. This backend keeps two python-can periodic tasks running — the global enable frame and the
-Control_3 PercentOutput demand (layouts in :mod:`hardware.talon.frames`) — and a ``can.Notifier``
-that decodes the Talon's status frames, so ``set_duty`` and ``status`` never block the control loop.
+Control_3 PercentOutput demand (layouts in :mod:`hardware.talon.frames`) — and a reader thread
+that decodes the Talon's status frames, so ``set_duty`` and ``status`` do not wait on the bus
+(``status`` waits at most ``5 × status_poll_s`` once, when a silence has yet to be confirmed).
 
 Fail-safe by construction: the Talon neutralises its output 100 ms after the last enable frame, and
 the enable frames come from this process's threads, so if the process stops or crashes the LED goes
 dark by itself. A status watchdog reports a fault when no status frame arrived for
-``status_timeout_s``.
+``status_timeout_s`` — a silence the reader has seen, not one it slept through: on a busy machine
+the reader (or the whole process) may not run for a few hundred milliseconds while the Talon's
+frames queue up, and that is not a silent Talon. A reader that does not run for
+``reader_timeout_s`` is a fault of its own.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -45,6 +50,12 @@ class TalonSrxParams(BaseModel):
     )
     demand_period_s: float = Field(0.02, gt=0, le=0.1)
     status_timeout_s: float = Field(0.25, gt=0, description="no status for longer is a fault")
+    status_poll_s: float = Field(
+        0.01, gt=0, le=0.05, description="the status reader looks at an idle bus this often"
+    )
+    reader_timeout_s: float = Field(
+        1.0, gt=0, description="a status reader that has not run for longer is a fault"
+    )
     max_duty: float = Field(1.0, ge=0, le=1, description="duty commands are clipped to this")
     invert: bool = Field(False, description="set the Talon's Inverted bit (LED wired reversed)")
     supply_voltage_v: float = Field(
@@ -61,29 +72,105 @@ class TalonSrxParams(BaseModel):
     )
 
 
-class _StatusListener(can.Listener):
-    """Keeps the latest decoded status of one Talon with the clock time it arrived."""
+@dataclass
+class _Seen:
+    """What the status reader has seen, on the light's clock: the latest status of each kind
+    with the time it was read; ``quiet_s``, the last time the reader found nothing queued (every
+    frame that arrived before it has been taken); ``watch_s``, since when it has been reading
+    without a pause; ``polled_s``, its last look at the bus."""
 
-    def __init__(self, device_id: int, clock: Clock) -> None:
+    latest: Latest
+    quiet_s: float
+    watch_s: float
+    polled_s: float
+    quiet_polls: int = 0  # how many times the reader found the bus empty
+
+    def last_status_s(self) -> float:
+        return max((t for t, _ in self.latest.values()), default=self.watch_s)
+
+    def silence_s(self) -> float:
+        """How long the reader has watched the bus without a status frame."""
+        return self.quiet_s - max(self.last_status_s(), self.watch_s)
+
+
+class _StatusReader:
+    """Reads one Talon's status frames off the bus on a thread of its own.
+
+    A silence counts only as far as the reader has watched it: from the later of the last
+    status frame and the end of the reader's last pause, to the last time it found the bus
+    empty. A reader that did not run for a while (its process starved of CPU or descheduled,
+    its thread kept from the GIL) saw nothing meanwhile: a real Talon's frames are then still
+    queued, and a Talon simulated in the same process was kept from sending just as the reader
+    was kept from reading — neither is a silent Talon, and both used to be reported as light
+    faults on a busy machine. A pause is a gap of more than ``max_gap_s`` between two of the
+    reader's looks at the bus, measured in real time whatever the light's clock.
+    """
+
+    def __init__(self, bus: can.BusABC, device_id: int, clock: Clock, poll_s: float,
+                 max_gap_s: float) -> None:
+        self._bus = bus
         self._device_id = device_id
         self._clock = clock
-        self._lock = threading.Lock()
-        self.latest: Latest = {}
+        self._poll_s = poll_s
+        self._max_gap_s = max_gap_s
+        self._cond = threading.Condition()
+        now = clock()
+        self._seen = _Seen({}, now, now, now)
+        self.pauses = 0  # gaps of more than max_gap_s in the reading
+        self._stop = threading.Event()
+        self._errors: set[str] = set()
+        self._thread = threading.Thread(target=self._run, name="talon-status", daemon=True)
+        self._thread.start()
 
-    def on_message_received(self, msg: can.Message) -> None:
-        decoded = frames.decode(msg)
-        if decoded is None or decoded.device_id != self._device_id:
-            return
-        if decoded.name.startswith("Status_"):
-            with self._lock:
-                self.latest[decoded.name] = (self._clock(), decoded.signals)
+    def _run(self) -> None:
+        wait_s = self._poll_s
+        looked = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                msg = self._bus.recv(wait_s)
+            except Exception as exc:  # python-can raises several types; log each kind once
+                if str(exc) not in self._errors:
+                    self._errors.add(str(exc))
+                    log.warning("CAN receive error on the Talon SRX bus: %s", exc)
+                self._stop.wait(self._poll_s)
+                continue
+            real_s, now = time.monotonic(), self._clock()
+            paused = real_s - looked > wait_s + self._max_gap_s
+            looked = real_s
+            decoded = frames.decode(msg) if msg is not None else None
+            with self._cond:
+                seen = self._seen
+                seen.polled_s = now
+                if paused:  # the reader did not run: the silence is watched afresh from now
+                    seen.watch_s = now
+                    self.pauses += 1
+                if msg is None:
+                    seen.quiet_s = now  # nothing queued: everything before now is read
+                    seen.quiet_polls += 1
+                    wait_s = self._poll_s
+                else:
+                    wait_s = 0.0  # take what is queued before waiting again
+                    if (decoded is not None and decoded.device_id == self._device_id
+                            and decoded.name.startswith("Status_")):
+                        seen.latest[decoded.name] = (now, decoded.signals)
+                self._cond.notify_all()
 
-    def on_error(self, exc: Exception) -> None:
-        log.warning("CAN receive error on the Talon SRX bus: %s", exc)
+    def snapshot(self) -> _Seen:
+        with self._cond:
+            seen = self._seen
+            return _Seen(dict(seen.latest), seen.quiet_s, seen.watch_s, seen.polled_s,
+                         seen.quiet_polls)
 
-    def snapshot(self) -> Latest:
-        with self._lock:
-            return dict(self.latest)
+    def wait_until_read(self, since: _Seen, timeout_s: float) -> _Seen:
+        """A snapshot taken once the reader has emptied the bus's queue after ``since`` (or
+        after ``timeout_s`` of real time if it does not get to run meanwhile)."""
+        with self._cond:
+            self._cond.wait_for(lambda: self._seen.quiet_polls > since.quiet_polls, timeout_s)
+        return self.snapshot()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
 
 
 class TalonSrxLight(Light):
@@ -108,9 +195,10 @@ class TalonSrxLight(Light):
         self._duty = 0.0
         self._closed = False
         self._tasks: tuple[Any, Any] | None = None
-        self._listener = _StatusListener(self.params.device_id, clock)
-        self._notifier = can.Notifier(self._bus, [self._listener], timeout=0.05)
-        self._started_s = clock()
+        p = self.params
+        self._reader = _StatusReader(
+            self._bus, p.device_id, clock, p.status_poll_s, max_gap_s=4 * p.status_poll_s
+        )
         self._start_driving()
 
     def _open_bus(self) -> can.BusABC:
@@ -150,33 +238,57 @@ class TalonSrxLight(Light):
         """The duty last commanded (after ``max_duty`` clipping); 0 after ``safe_off``."""
         return self._duty
 
+    @property
+    def status_reader_pauses(self) -> int:
+        """How many times the status reader was kept from running for longer than it polls."""
+        return self._reader.pauses
+
     def status(self) -> LightStatus:
+        """The Talon's latest status; a fault when it has been silent for longer than
+        ``status_timeout_s`` as far as the reader has verified (see :class:`_StatusReader`),
+        or when the reader itself has not run for ``reader_timeout_s``."""
+        p = self.params
+        seen = self._reader.snapshot()
         now = self._clock()
-        latest = self._listener.snapshot()
-        last_s = max((t for t, _ in latest.values()), default=None)
-        age_s = now - (last_s if last_s is not None else self._started_s)
-        if age_s > self.params.status_timeout_s:
-            p = self.params
+        if (now - seen.last_status_s() > p.status_timeout_s
+                and seen.silence_s() <= p.status_timeout_s):
+            # late on this thread's clock but not (yet) a silence the reader watched: let it
+            # take what is queued and look again (at once, unless it was kept from running)
+            seen = self._reader.wait_until_read(seen, 5 * p.status_poll_s)
+            now = self._clock()
+        silence_s = seen.silence_s()
+        if silence_s > p.status_timeout_s:
             return LightStatus(
                 duty=self._duty,
                 fault=(
                     f"no status from Talon SRX {p.device_id} on {p.interface}:{p.channel} for "
-                    f"{age_s:.2f} s (timeout {p.status_timeout_s} s)"
+                    f"{silence_s:.2f} s (timeout {p.status_timeout_s} s)"
                 ),
             )
-        return self._status_from(latest, now)
+        if now - seen.polled_s > p.reader_timeout_s:
+            return LightStatus(
+                duty=self._duty,
+                fault=(
+                    f"the status reader of Talon SRX {p.device_id} has not run for "
+                    f"{now - seen.polled_s:.2f} s (timeout {p.reader_timeout_s} s)"
+                ),
+            )
+        return self._status_from(seen)
 
-    def _fresh(self, latest: Latest, name: str, now: float) -> Any:
-        entry = latest.get(name)
-        if entry is None or now - entry[0] > self.params.status_timeout_s:
+    def _fresh(self, seen: _Seen, name: str) -> Any:
+        """The latest status of this kind, unless the reader has since watched the bus for
+        longer than the timeout without another."""
+        entry = seen.latest.get(name)
+        timeout_s = self.params.status_timeout_s
+        if entry is None or seen.quiet_s - max(entry[0], seen.watch_s) > timeout_s:
             return None
         return entry[1]
 
-    def _status_from(self, latest: Latest, now: float) -> LightStatus:
+    def _status_from(self, seen: _Seen) -> LightStatus:
         p = self.params
-        s1 = self._fresh(latest, "Status_1", now)
-        s2 = self._fresh(latest, "Status_2", now)
-        s4 = self._fresh(latest, "Status_4", now)
+        s1 = self._fresh(seen, "Status_1")
+        s2 = self._fresh(seen, "Status_2")
+        s4 = self._fresh(seen, "Status_4")
         faults: list[str] = []
         duty = self._duty
         if s1 is not None:
@@ -231,6 +343,6 @@ class TalonSrxLight(Light):
             if self._closed:
                 return
             self._closed = True
-        self._notifier.stop()
+        self._reader.stop()
         if self._owns_bus:
             self._bus.shutdown()
