@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from backend.control_state import ControlState
+from backend.loop.duty_history import LightStatusHistory
 from backend.loop.flicker_watch import FlickerWatch
 from backend.loop.observe import Observer
 from backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
@@ -118,6 +119,7 @@ class ControlLoop:
         self.grab_timeout_s = grab_timeout_s
         self.progress = progress or (lambda: None)
         self.observer = Observer(luma_max_side)
+        self.light_history = LightStatusHistory()  # what lit each frame (duty_history.py)
         self.thumb_limiter = RateLimiter(thumbnail_hz)
         self.diag_limiter = RateLimiter(diagnostics_hz)
         self.thumbnail_max_side = thumbnail_max_side
@@ -287,6 +289,8 @@ class ControlLoop:
             except HardwareError as exc:
                 self._check_light(f"status unreadable: {exc}")
         duty_in_force = light_status.duty if light_status is not None else None
+        if duty_in_force is not None:
+            self.light_history.record(now_s, duty_in_force)
 
         missed = 0
         for cam_id, frame in frames.items():
@@ -296,6 +300,10 @@ class ControlLoop:
             self._last_seq[cam_id] = frame.sequence
         observed = self.observer.observe_many(frames, duty_in_force)
         observations = {c: o for c, (o, _) in observed.items()}
+        if duty_in_force is not None:  # the duty over each frame's exposure, not at cycle time
+            for cam_id, obs in observations.items():
+                frame = frames[cam_id]
+                obs.duty = self.light_history.lit_frame(frame.timestamp_s, frame.exposure_us)
         if self.flicker is not None and (hz := self.flicker.observe(observations.values())):
             self.controller.set_config(self._config(self.state))
             self.event("info", "flicker-detected", f"lamp flicker from {hz} Hz mains detected: "
