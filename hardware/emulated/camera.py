@@ -62,7 +62,9 @@ class EmulatedCameraConfig(BaseModel):
         gt=0.0, description="stack exposure (s) that one µs of camera exposure value reaches")
     sensitivity: float = Field(1.0, gt=0.0, description="this camera's sensitivity factor")
     bit_depth: Literal[8, 12, 16] = 8
-    black_level: float = Field(0.0, ge=0.0, le=0.5, description="fraction of full scale")
+    black_level: float = Field(0.0, ge=0.0, lt=0.5,
+                               description="pedestal before the sensor clip, fraction of full "
+                                           "scale")
     fpn_pct: float = Field(0.0, ge=0.0, le=20.0, description="fixed-pattern gain noise, % rms")
     noise: SensorNoise = Field(default_factory=SensorNoise)
 

@@ -9,7 +9,8 @@ the fraction of full scale (s = 1 saturates: G(255) is the saturation exposure).
 g = 10^(gain_db/20) full scale is ``full_well_e / g`` electrons, so shot and read noise have the
 variance σ² = s·g/FW + (read_e·g/FW)² in full-scale units (both grow with the gain); the noisy
 signal is clipped to [0, 1] like a sensor and mapped back through G⁻¹. The stack's own images
-already carry their capture noise; this adds what a camera's gain adds.
+already carry their capture noise; this adds what a camera's gain adds. A black level (a
+variant's pedestal, fraction of full scale) is added to s before the clip, as in hardware/sim.
 
 Raw output: an RGGB mosaic (R at even rows and columns, B at odd ones, G elsewhere) of the
 per-channel levels, quantised to 8, 12 or 16 bits (levels × (2^bits − 1)/255, rounded).
