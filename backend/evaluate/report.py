@@ -76,12 +76,15 @@ def format_runs(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) 
 
 
 def format_summaries(summaries: Sequence[ModeSummary]) -> str:
-    """Per mode, ``median / worst`` of each metric (``never``: a run that never settled)."""
-    head = ["mode", "runs", "never_settled", *(m.name for m in SUMMARY_METRICS)]
-    cells = []
-    for s in summaries:
-        row = [s.mode, str(s.runs), str(s.never_settled)]
-        for m in SUMMARY_METRICS:
+    """One row per metric, one column per mode: ``median / worst`` over the mode's runs
+    (``never``: a run that never settled; ``unmeasured``: e.g. a spread with every camera
+    clipped)."""
+    head = ["metric (median / worst)", *(s.mode for s in summaries)]
+    cells = [["runs", *(str(s.runs) for s in summaries)],
+             ["never settled", *(str(s.never_settled) for s in summaries)]]
+    for m in SUMMARY_METRICS:
+        row = [m.name]
+        for s in summaries:
             ms = s.metrics[m.name]
             missing = "never" if m.name in SETTLE_METRICS and ms.unmeasured else (
                 "unmeasured" if ms.unmeasured else "-")
@@ -89,7 +92,7 @@ def format_summaries(summaries: Sequence[ModeSummary]) -> str:
         cells.append(row)
     notes = [f"note: {s.mode}: ORB detection reached its cap in some run" for s in summaries
              if s.cap_hit]
-    return "\n".join([_table(head, cells), "(each cell: median / worst over the runs)", *notes])
+    return "\n".join([_table(head, cells), *notes])
 
 
 def target_checks(results: Sequence[RunResult], *,

@@ -142,8 +142,10 @@ def test_cli_text_matrix_marks_never_settled():
     result = CliRunner().invoke(app, ["evaluate", "--matrix", "smoke", "--mode", "manual",
                                       "--variant", "nominal", "--seconds", "3"])
     assert result.exit_code == 0, result.output
-    row = next(line for line in result.stdout.splitlines() if line.startswith("manual"))
-    assert "never / never" in row
+    lines = result.stdout.splitlines()
+    assert lines[0].split()[-1] == "manual"  # one column per mode
+    row = next(line for line in lines if line.startswith("settle_ms"))
+    assert row.split()[1:] == ["never", "/", "never"]
 
 
 def test_cli_help_lists_the_names():
