@@ -69,9 +69,10 @@ def test_light_switch_pid_consensus_settles_on_its_reference():
     assert m.exposure_error_stops_p95 < 1 / 3
 
 
-@pytest.mark.xfail(strict=True, reason="bracketing's standard frames stay at 255 (30000 us, "
-                   "30 dB) after the light comes back on at 4 s and 8 s (issue 13): the "
-                   "target this test checks is not met yet")
+@pytest.mark.xfail(strict=True, reason="bracketing does not yet hold its gradient-optimal "
+                   "exposure after every light switch (measured by issue 13's references: "
+                   "first stuck at 255 when the light came back on; now short of the optimum "
+                   "in the dark segments); strict, so meeting the target fails this marker")
 def test_light_switch_bracketing_settles_within_the_papers_time():
     # Before issue 13 this passed while bracketing was stuck white: its "settled value" was
     # the median of its own frames. Now the standard frames must stay within 1/3 stop of the
