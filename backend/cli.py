@@ -95,6 +95,9 @@ def evaluate(
     compare: bool = typer.Option(False, "--compare", help="check the targets on the worst case "
                                  "over a matrix (--matrix, default 'default')"),
     scene: str = typer.Option(None, "--scene", help="radiance map file for hdr-panorama"),
+    stack: str = typer.Option(None, "--stack", help="bracketed stack folder (images + a times "
+                              "file such as shutter_times.txt) for memorial-emulated, the "
+                              "emulated camera on real images; alone it implies that scenario"),
     cameras: int = typer.Option(None, "--cameras", min=1, max=16,
                                 help="cameras per rig (default 4)"),
     seconds: float = typer.Option(None, "--seconds", min=0.1),
@@ -114,7 +117,8 @@ def evaluate(
 
     run_evaluate(EvaluateOptions(
         scenarios=list(scenario or []), modes=list(mode or []), variants=list(variant or []),
-        matrix=matrix, compare=compare, scene=scene, cameras=cameras, seconds=seconds,
+        matrix=matrix, compare=compare, scene=scene, stack=Path(stack) if stack else None,
+        cameras=cameras, seconds=seconds,
         resolution=_resolution(resolution) if resolution is not None else None, seed=seed,
         out=Path(out) if out else None, as_json=as_json))
 
