@@ -425,6 +425,25 @@ def test_rig_file_cameras_of_backend_emulated(stack_dir: Path) -> None:
         hw.close()
 
 
+def test_cli_evaluate_any_stack(stack_dir: Path, tmp_path: Path) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from backend.cli import app
+
+    runner = CliRunner()
+    r = runner.invoke(app, ["evaluate", "--stack", str(stack_dir), "--seconds", "0.5",
+                            "--cameras", "1", "--resolution", "32x24", "--json"])
+    assert r.exit_code == 0, r.output
+    run = json.loads(r.stdout)
+    assert run["scenario"] == "memorial-emulated" and run["mode"] == "pid-consensus"
+    r = runner.invoke(app, ["evaluate", "--stack", str(tmp_path / "nowhere"), "--seconds", "1"])
+    assert r.exit_code == 2
+    flat = "".join(ch for ch in r.output if ch not in "│ \n")  # the error box wraps lines
+    assert "nowhereisnothere" in flat
+
+
 # ------------------------------------------------------------------------ the Memorial stack
 @needs_memorial
 @pytest.mark.slow
