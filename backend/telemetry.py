@@ -108,6 +108,9 @@ class LoopStatus(Telemetry):
     converged: dict[str, bool] = field(default_factory=dict)
     light_fault: str | None = None
     control: dict[str, Any] = field(default_factory=dict)
+    shed_level: int = 0  # load shedding: optional work at 2**-level of its rate (loop/shed.py)
+    shed: int = 0  # thumbnails and diagnostics not made because of it, since the worker started
+    overruns: int = 0  # cycles that ended after their frames' successors were due
 
     @property
     def key(self) -> tuple[str, str]:

@@ -15,7 +15,9 @@ fault (a Talon fault, over-temperature, no status frames on the CAN bus) or whos
 be read is put in its safe state (``safe_off``: duty 0, output disabled) and held there while
 the fault lasts, with a ``light-fault`` event when it appears and ``light-fault-cleared`` when
 it clears; then the controller restarts from duty 0. ``progress`` is called after the grabs
-(the worker beats its heartbeat there).
+(the worker beats its heartbeat there). Cycles that overrun the frame period shed the
+dashboard's thumbnails and the diagnostics first (:mod:`backend.loop.shed`; ``shed_level``,
+``shed`` and ``overruns`` in the loop status), never the control.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from backend.control_state import ControlState
 from backend.loop.duty_history import LightStatusHistory
 from backend.loop.flicker_watch import FlickerWatch
 from backend.loop.observe import Observer
+from backend.loop.shed import FramePeriod, Shedder
 from backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
 from backend.telemetry import (
     CalibrationResult,
@@ -122,6 +125,12 @@ class ControlLoop:
         self.light_history = LightStatusHistory()  # what lit each frame (duty_history.py)
         self.thumb_limiter = RateLimiter(thumbnail_hz)
         self.diag_limiter = RateLimiter(diagnostics_hz)
+        # dashboard work is shed before control when cycles overrun (shed.py); these two keep
+        # the unshed rates, to count what was shed
+        self.shedder = Shedder()
+        self.frame_period = FramePeriod()
+        self._thumb_due = RateLimiter(thumbnail_hz)
+        self._diag_due = RateLimiter(diagnostics_hz)
         self.thumbnail_max_side = thumbnail_max_side
         start = CameraSettings(min(1000.0, limits.exposure_max_us), limits.gain_min_db)
         self.settings: dict[str, CameraSettings] = {
@@ -332,6 +341,9 @@ class ControlLoop:
                              light_status.power_w if light_status else None, 0.0)
         self._publish(now_s, frames, observations, raws, decision, light_status, record)
         record.overhead_ms = (time.perf_counter() - started) * 1e3
+        if frames:  # how old the cycle's oldest frame is at its end, against the frame period
+            lag_s = self.clock.now_s() - min(f.timestamp_s for f in frames.values())
+            self.shedder.end_of_cycle(lag_s, self.frame_period.update(frames), missed)
         self.cycle_count += 1
         self.sink(LoopStatus(
             now_s, cycle=self.cycle_count, cycle_ms=(record.overhead_ms + grab_s * 1e3),
@@ -339,7 +351,8 @@ class ControlLoop:
             mode=self.state.mode, cameras_online=dict(self.online),
             converged=self._converged(record),
             light_fault=self.light_fault,
-            control=self.state.model_dump()))
+            control=self.state.model_dump(), shed_level=self.shedder.level,
+            shed=self.shedder.shed, overruns=self.shedder.overruns))
         return record
 
     def _converged(self, record: CycleRecord) -> dict[str, bool]:
@@ -366,14 +379,11 @@ class ControlLoop:
                 standard=standard, bracket_level=level)
             record.samples[cam_id] = sample
             self.sink(sample)
-            if standard and self.thumb_limiter.ready(cam_id, now_s):
-                raw = raws[cam_id]
-                jpeg = (mono_thumbnail_jpeg(obs.image) if frame.pixel_format.startswith("Mono")
-                        else bayer_thumbnail_jpeg(raw, self.thumbnail_max_side,
-                                                  bit_depth=frame.bit_depth))
-                self.sink(Thumbnail(now_s, camera_id=cam_id, jpeg=jpeg,
-                                    exposure_us=frame.exposure_us, gain_db=frame.gain_db,
-                                    brightness=brightness, bracket_level=level))
+            if standard and self._thumb_due.ready(cam_id, now_s):  # one is due at full rate
+                if self.thumb_limiter.ready(cam_id, now_s, self.shedder.rate_factor):
+                    self._thumbnail(now_s, cam_id, frame, obs, raws[cam_id], brightness, level)
+                else:
+                    self.shedder.shed += 1
         for cam_id, up in self.online.items():
             if not up:
                 self.sink(CameraSample(now_s, camera_id=cam_id, online=False, standard=False))
@@ -382,8 +392,20 @@ class ControlLoop:
                 now_s, duty=light_status.duty, power_w=light_status.power_w,
                 current_a=light_status.current_a, bus_voltage_v=light_status.bus_voltage_v,
                 temperature_c=light_status.temperature_c, fault=light_status.fault))
-        if decision is not None and self.diag_limiter.ready("diag", now_s):
-            self.sink(Diagnostics(now_s, mode=self.state.mode, data=decision.diagnostics))
+        if decision is not None and self._diag_due.ready("diag", now_s):
+            if self.diag_limiter.ready("diag", now_s, self.shedder.rate_factor):
+                self.sink(Diagnostics(now_s, mode=self.state.mode, data=decision.diagnostics))
+            else:
+                self.shedder.shed += 1
+
+    def _thumbnail(self, now_s: float, cam_id: str, frame: Any, obs: Observation, raw: Any,
+                   brightness: float, level: int | None) -> None:
+        jpeg = (mono_thumbnail_jpeg(obs.image) if frame.pixel_format.startswith("Mono")
+                else bayer_thumbnail_jpeg(raw, self.thumbnail_max_side,
+                                          bit_depth=frame.bit_depth))
+        self.sink(Thumbnail(now_s, camera_id=cam_id, jpeg=jpeg,
+                            exposure_us=frame.exposure_us, gain_db=frame.gain_db,
+                            brightness=brightness, bracket_level=level))
 
     def calibrate(self, camera_id: str, kind: str) -> CalibrationResult:
         """Run a calibration capture on one camera (control pauses meanwhile)."""

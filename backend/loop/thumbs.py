@@ -33,15 +33,16 @@ def mono_thumbnail_jpeg(luma: np.ndarray, quality: int = 80) -> bytes:
 
 
 class RateLimiter:
-    """True at most once per ``period_s`` per key, on the loop's clock."""
+    """True at most once per ``period_s`` per key, on the loop's clock (``rate_factor`` < 1
+    slows it down: load shedding)."""
 
     def __init__(self, hz: float) -> None:
         self.period_s = 1.0 / hz if hz > 0 else float("inf")
         self._last: dict[str, float] = {}
 
-    def ready(self, key: str, now_s: float) -> bool:
+    def ready(self, key: str, now_s: float, rate_factor: float = 1.0) -> bool:
         last = self._last.get(key)
-        if last is not None and now_s - last < self.period_s - 1e-9:
+        if last is not None and now_s - last < self.period_s / rate_factor - 1e-9:
             return False
         self._last[key] = now_s
         return True

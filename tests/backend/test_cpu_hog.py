@@ -1,0 +1,76 @@
+"""The loop comes first under load: with a busy process on every core, the service's simulated
+Talon raises no light fault, and a Talon that really goes silent is still a fault within 0.3 s
+on the rig's clock (issue 15, item 7)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import uuid
+from collections.abc import Iterator
+
+import pytest
+
+from backend.telemetry import Event, LoopStatus
+from tests.backend.service_fixture import small_rig, start_service, wait_for
+
+HOG_CYCLES = 450  # 15 s of the loop at 30 Hz with the hogs running
+
+
+@contextlib.contextmanager
+def cpu_hogs(n: int | None = None) -> Iterator[list[int]]:
+    """One busy process per core (pure Python, never sleeps); killed by PID on the way out."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+             for _ in range(n or os.cpu_count() or 2)]
+    try:
+        yield [p.pid for p in procs]
+    finally:
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(p.pid, 9)
+            p.wait(10)
+
+
+@pytest.fixture
+def hogged_service(tmp_path):
+    rig = small_rig(cameras=4)
+    rig.sim.resolution = (400, 276)
+    rig.light.params["channel"] = f"hog-{uuid.uuid4().hex}"
+    service = start_service(tmp_path, rig)
+    seen: list = []
+    service.hub.subscribe(seen.extend)
+    try:
+        with cpu_hogs():
+            yield service, seen
+    finally:
+        service.close()
+
+
+def _events(seen: list, kind: str) -> list[Event]:
+    return [m for m in list(seen) if isinstance(m, Event) and m.kind == kind]
+
+
+def _cycle(seen: list) -> int:
+    return max((m.cycle for m in list(seen) if isinstance(m, LoopStatus)), default=0)
+
+
+def test_no_light_fault_under_a_cpu_hog_and_a_silence_is_one_within_0_3_s(hogged_service):
+    service, seen = hogged_service
+    wait_for(lambda: _cycle(seen) > 0, what="the loop's status")
+    start = _cycle(seen)
+    wait_for(lambda: _cycle(seen) >= start + HOG_CYCLES, timeout_s=120,
+             what=f"{HOG_CYCLES} cycles under the hogs")
+    faults = _events(seen, "light-fault")
+    assert not faults, [f.message for f in faults]
+
+    service.inject_sim_light_fault("silence")
+    wait_for(lambda: _events(seen, "light-fault"), timeout_s=10, what="the light fault")
+    silenced = next(e for e in _events(seen, "sim-fault") if e.data.get("fault") == "silence")
+    fault = _events(seen, "light-fault")[0]
+    assert "no status" in fault.message
+    assert 0.0 < fault.t_s - silenced.t_s <= 0.3, (fault.t_s - silenced.t_s, fault.message)
+
+    service.inject_sim_light_fault(None)
+    wait_for(lambda: _events(seen, "light-fault-cleared"), timeout_s=10, what="the fault to clear")
