@@ -13,7 +13,8 @@ The shipped matrices live in ``backend/evaluate/matrices/`` (``smoke``, ``defaul
     skip = [["dark-conduit", "manual"]]         # (scenario, mode) pairs left out
     cameras = 4
     resolution = [400, 276]
-    seconds = 5.0                               # optional: shorter than the scenarios' own
+    seconds = 5.0                               # optional: every run this long
+    max_seconds = 12.0                          # optional: runs cut to at most this
     target = 64.0
     [params.bracketing]                         # optional per-mode parameters
     pattern = "6"
@@ -63,6 +64,7 @@ class Matrix(BaseModel):
     cameras: int = Field(4, ge=1, le=16)
     resolution: tuple[int, int] = (400, 276)
     seconds: float | None = Field(None, gt=0)
+    max_seconds: float | None = Field(None, gt=0)
     target: float = Field(64.0, ge=1.0, le=254.0)
     params: dict[str, dict[str, Any]] = Field(default_factory=dict)
 
@@ -123,6 +125,15 @@ class Matrix(BaseModel):
         found = [PRESETS[n].model_copy(deep=True) for n in self.variants] + list(self.variant)
         return found or [CameraVariant()]
 
+    def seconds_for(self, scenario: str) -> float | None:
+        """A run's length: ``seconds``, else the scenario's own cut to ``max_seconds``."""
+        if self.seconds is not None or self.max_seconds is None:
+            return self.seconds
+        from hardware.sim.scenarios import SCENARIOS
+
+        own = SCENARIOS[scenario].seconds
+        return None if own <= self.max_seconds else self.max_seconds
+
     def unsupported(self) -> list[tuple[str, str, list[str]]]:
         """(scenario, variant, fields) pairs left out: a variant changing what an emulated
         scenario cannot change (its real images have their own response and lens)."""
@@ -148,7 +159,8 @@ class Matrix(BaseModel):
         return [
             RunSpec(scenario=sc, mode=mode, variant=var, seed=seed,
                     params=self.params.get(mode, {}), cameras=self.cameras,
-                    resolution=self.resolution, seconds=self.seconds, target=self.target)
+                    resolution=self.resolution, seconds=self.seconds_for(sc),
+                    target=self.target)
             for sc in self.scenarios for mode in self.modes if (sc, mode) not in skip
             for var in self.all_variants() if (sc, var.name) not in unsupported
             for seed in self.seeds

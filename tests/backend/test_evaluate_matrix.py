@@ -70,6 +70,13 @@ def test_unknown_matrix_names_the_choices():
         load_matrix("no-such-matrix")
 
 
+def test_max_seconds_cuts_only_longer_scenarios(tmp_path):
+    m = load_matrix(write(tmp_path, 'modes = ["manual"]\nscenarios = ["light-switch", '
+                          '"well-lit"]\nmax_seconds = 12.0\n'))
+    assert {s.scenario: s.seconds for s in m.specs()} == {"light-switch": None,  # its own 10 s
+                                                          "well-lit": 12.0}  # 20 s, cut
+
+
 def test_overrides_narrow_a_matrix():
     m = load_matrix("default", modes=["manual"], scenarios=["light-switch"], seeds=[3],
                     seconds=1.0)
