@@ -8,6 +8,7 @@ Figures are medians over repeats: the machines are noisy.
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
 import statistics
 import time
@@ -51,10 +52,26 @@ def benchmark(name: str, target: str = "") -> Callable[[BenchFn], BenchFn]:
     def wrap(fn: BenchFn) -> BenchFn:
         if name in _benchmarks:
             raise ValueError(f"benchmark {name!r} registered twice")
-        _benchmarks[name] = (fn, target)
+        _benchmarks[name] = (_with_load(fn), target)
         return fn
 
     return wrap
+
+
+def _with_load(fn: BenchFn) -> BenchFn:
+    """``fn`` with the machine's 1-minute load average before and after it in its extras: the
+    machines are shared, and a figure means little without the load it was measured under."""
+
+    def run() -> BenchResult:
+        before = os.getloadavg()[0]
+        result = fn()
+        result.extra.setdefault("load_1m_start", round(before, 2))
+        result.extra.setdefault("load_1m_end", round(os.getloadavg()[0], 2))
+        result.extra.setdefault("cpus", os.cpu_count())
+        return result
+
+    run.__doc__ = fn.__doc__
+    return run
 
 
 def _load() -> None:
