@@ -51,6 +51,13 @@ class ExposureLimits(BaseModel):
     flicker_hz: Literal[0, 50, 60, "auto"] = Field(
         0, description="mains frequency of the lamps (exposure times >= its half-period snap "
                        "to whole half-periods); 'auto': detected from the frames; 0: off")
+    max_blur_px: float = Field(
+        1.5, gt=0, le=100, description="motion blur allowed (px): with the robot's motion known "
+        "the loop caps exposure times at max_blur_px / image speed (controllers/motion_blur.py)")
+    motion_cap_us: float | None = Field(
+        None, gt=0, le=MAX_EXPOSURE_US, description="exposure-time cap for motion blur, set by "
+        "the loop from the robot's motion (None: none); plans cut longer times to it and the "
+        "gain makes up, and exposure_cap_us is the lower of it and exposure_max_us")
 
     @property
     def mains_hz(self) -> int:
@@ -66,12 +73,25 @@ class ExposureLimits(BaseModel):
         return self
 
     @property
+    def exposure_cap_us(self) -> float:
+        """The longest exposure time in force: exposure_max_us, or the motion cap when lower
+        (never below exposure_min_us)."""
+        if self.motion_cap_us is None:
+            return self.exposure_max_us
+        return min(self.exposure_max_us, max(self.motion_cap_us, self.exposure_min_us))
+
+    @property
+    def motion_limited(self) -> bool:
+        """True while motion blur, not exposure_max_us, caps the exposure time."""
+        return self.exposure_cap_us < self.exposure_max_us
+
+    @property
     def min_value_us(self) -> float:
         return exposure_value_us(self.exposure_min_us, self.gain_min_db)
 
     @property
     def max_value_us(self) -> float:
-        return exposure_value_us(self.exposure_max_us, self.gain_max_db)
+        return exposure_value_us(self.exposure_cap_us, self.gain_max_db)
 
     def clamp(self, settings: CameraSettings) -> CameraSettings:
         return CameraSettings(
@@ -120,13 +140,23 @@ class ExposurePlan(BaseModel):
         return self.limits.max_value_us
 
     def split(self, value_us: float) -> CameraSettings:
-        """(exposure_us, gain_db) for exposure value ``value_us``, clamped to the limits; with a
+        """(exposure_us, gain_db) for exposure value ``value_us``, clamped to the limits; a time
+        above the motion cap (``limits.motion_cap_us``) cut to it, the gain making up; with a
         mains frequency in the limits, times of at least its half-period are whole multiples
         of it (:func:`controllers.flicker.avoid_flicker`)."""
         if not math.isfinite(value_us):
             raise ValueError(f"exposure value must be finite, got {value_us!r}")
-        return avoid_flicker(self._split(value_us), self.limits.mains_hz,
+        return avoid_flicker(self._motion_cap(self._split(value_us)), self.limits.mains_hz,
                              self.limits.gain_max_db)
+
+    def _motion_cap(self, s: CameraSettings) -> CameraSettings:
+        """A time above the motion cap cut to it, the gain raised by the ratio (within its cap:
+        the value is at most exposure_cap_us × gain cap already)."""
+        cap = self.limits.exposure_cap_us
+        if s.exposure_us <= cap:
+            return s
+        gain_db = s.gain_db + 20.0 * math.log10(s.exposure_us / cap)
+        return CameraSettings(cap, min(gain_db, self.limits.gain_max_db))
 
     def _split(self, value_us: float) -> CameraSettings:
         lim = self.limits
