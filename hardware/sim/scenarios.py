@@ -9,6 +9,10 @@
   vignette correction, ≈ 0.4 without). The four cameras look at the walls obliquely
   (front-left, back-left, back-right, front-right): a camera looking straight down a dark 10 m
   tunnel sees nothing an LED bar can light.
+- ``tunnel-view`` — the dark conduit with cam0 turned to look along the axis, and an LED bar
+  whose heads (45° half angle) light the walls the three other cameras see: the LED hardly
+  reaches cam0's view (mean ≈ 47 at full duty with every cap spent, short of T = 64), so no
+  duty lets it reach T; the least duty for the three others is ≈ 0.35.
 - ``well-lit`` — the same conduit under 400 lx: the LED is not needed.
 - ``mixed-directions`` — the dark conduit with a bright opening 15 m ahead that the forward camera
   (cam0) looks at, robot 1 m left of the axis (left and right walls at different distances).
@@ -82,6 +86,8 @@ class Scenario(BaseModel):
     gain_db: float = 0.0
     led_intensity_cd: float = 4500.0
     led_half_angle_deg: float = 60.0
+    led_yaws_deg: list[float] | None = Field(
+        None, description="directions of the LED bar's heads; None: one head per camera")
     light: SimLightConfig = Field(default_factory=SimLightConfig)
     has_light: bool = Field(True, description="False: no LED bar (seed 001's experiments)")
     lamp_lit: bool = Field(False, description="ambient light from mains lamps (they flicker)")
@@ -134,6 +140,19 @@ SCENARIOS: dict[str, Scenario] = {
             scene_kind="conduit",
             scene_params={"diameter_m": 10.0, "ambient_lx": 0.05, "speed_mps": 0.5},
             camera_yaws_deg=[45.0, 135.0, 225.0, 315.0],
+            exposure_us=6000.0,
+            gain_db=17.0,
+        ),
+        Scenario(
+            name="tunnel-view",
+            description="dark conduit, cam0 looks along the axis where the LED bar (heads on "
+                        "the three walls the other cameras see) hardly reaches",
+            seconds=20.0,
+            scene_kind="conduit",
+            scene_params={"diameter_m": 10.0, "ambient_lx": 0.05, "speed_mps": 0.5},
+            camera_yaws_deg=[0.0, 135.0, 225.0, 315.0],
+            led_yaws_deg=[135.0, 225.0, 315.0],
+            led_half_angle_deg=45.0,
             exposure_us=6000.0,
             gain_db=17.0,
         ),
@@ -248,7 +267,8 @@ def build_rig(
             sensor=sensor,
             **extra,
         ))
-    led = LedBar(heads=default_heads(yaws, sc.led_half_angle_deg),
+    led_yaws = sc.led_yaws_deg if sc.led_yaws_deg is not None else yaws
+    led = LedBar(heads=default_heads(led_yaws, sc.led_half_angle_deg),
                  intensity_cd=sc.led_intensity_cd)
     scene = sc.make_scene(seed=seed, scene_file=scene_file)
     if sc.lamp_lit:
