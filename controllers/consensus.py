@@ -37,20 +37,28 @@ Algorithm 1 of seed 000, with these readings of what the paper leaves open:
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from controllers import metrics
+from controllers.actuation import LagEstimator
 from controllers.base import ControlConfig, Controller
 from controllers.exposure import MAX_STAGES, ExposurePlan, Stage, exposure_value_us
+from controllers.light_model import LightModel
 from controllers.pid import PIDGains, WindowedPID
 from controllers.registry import register
 from controllers.types import CameraSettings, Decision, Observation
 
 Priority = Literal["exposure-gain-light", "exposure-light-gain"]
+EXPOSURE_LAG_PRIOR = 2  # cycles from settings sent to the frame showing them (seed 001: 2)
+LIGHT_LAG_PRIOR = 1  # cycles from a duty sent to the frame it lights (the next one)
+CAUTIOUS_FROM = 0.5  # cameras at or above this part of T bound an uncertain duty step ...
+MIN_CAUTIOUS_STEP = 0.5  # ... to no less than this part of it
 
 
 class ConsensusParams(BaseModel):
@@ -97,6 +105,34 @@ class ConsensusParams(BaseModel):
     min_duty: float = Field(0.0, ge=0, le=1)
     max_duty: float = Field(1.0, ge=0, le=1)
     stale_after_s: float = Field(0.5, gt=0, le=60)
+    light_authority: bool = Field(
+        True, description="leave out of the light masters the LED cannot bring to T (their "
+        "brightness, carried to the exposure caps and max_duty by their light model, short of "
+        "T): one master looking where the LED does not reach no longer drives the duty to 1",
+    )
+    authority_margin: float = Field(
+        0.05, ge=0, le=0.5, description="a master is left out when it would reach less than "
+        "(1 - margin)·T at max_duty (any fit of its light model), and taken back when its best "
+        "fit reaches T",
+    )
+    light_feedforward: bool = Field(
+        True, description="feed each duty change into every camera's exposure by the change of "
+        "light its model predicts (L(d_new)/L(d_frame)), so light and exposure loops do not fight",
+    )
+    align_light: bool = Field(
+        True, description="hold a duty change back by (exposure delay - light delay) cycles, both "
+        "measured from the frames' metadata, so it lands on the frame its feed-forward does",
+    )
+    max_ff_spread_stops: float = Field(
+        0.2, gt=0, le=4, description="a duty step is shortened (to half at most) until the light "
+        "model of every camera near T predicts its change of light within this many stops",
+    )
+    probe_step_stops: float = Field(
+        0.25, gt=0, le=2, description="largest rise of (duty + light_floor_duty), in stops, while "
+        "a camera near T has not yet shown how the LED moves it",
+    )
+    light_model_window_s: float = Field(
+        4.0, gt=0.5, le=60, description="frames each camera's light model is fitted on")
 
 
 @register
@@ -115,6 +151,12 @@ class ConsensusController(Controller):
         self._last_seen_s: dict[str, float] = {}
         self._settings: dict[str, CameraSettings] = {}
         self._duty = self.params.min_duty
+        self._models: dict[str, LightModel] = {}
+        self._out_of_reach: set[str] = set()
+        self._exposure_lags: dict[str, LagEstimator] = {}
+        self._light_lag = LagEstimator(prior=LIGHT_LAG_PRIOR, min_change=0.005)
+        self._pending: deque[float] = deque()  # duty decisions held back (align_light)
+        self._sent: deque[float] = deque(maxlen=16)  # duties sent, newest last
 
     # -- lifecycle ---------------------------------------------------------------------------
     def _plan(self) -> ExposurePlan:
@@ -126,6 +168,12 @@ class ConsensusController(Controller):
         self._exposure_pids.clear()
         self._light_pids.clear()
         self._last_seen_s.clear()
+        self._models.clear()
+        self._out_of_reach.clear()
+        self._exposure_lags.clear()
+        self._light_lag.reset()
+        self._pending.clear()
+        self._sent.clear()
 
     def set_config(self, config: ControlConfig) -> None:
         method_changed = config.brightness_method != self.config.brightness_method
@@ -133,17 +181,28 @@ class ConsensusController(Controller):
         if method_changed:  # X̃ itself jumps: restart the windows rather than integrate the jump
             self._exposure_pids.clear()
             self._light_pids.clear()
+            self._models.clear()
 
     def set_params(self, params: BaseModel | Mapping[str, object]) -> None:
         super().set_params(params)
         self._exposure_pids.clear()
         self._light_pids.clear()
+        self._models.clear()
+        self._out_of_reach.clear()
 
     def _pid(self, table: dict[str, WindowedPID], key: str, gains: PIDGains) -> WindowedPID:
         pid = table.get(key)
         if pid is None:
             pid = table[key] = WindowedPID(gains)
         return pid
+
+    def _model(self, cam_id: str) -> LightModel:
+        model = self._models.get(cam_id)
+        if model is None:
+            model = self._models[cam_id] = LightModel(
+                window_s=self.params.light_model_window_s,
+                kappa_prior=1.0 / self.params.response_gamma)
+        return model
 
     # -- budget ------------------------------------------------------------------------------
     def _light_reference_us(self) -> float:
@@ -169,21 +228,30 @@ class ConsensusController(Controller):
             if last is not None and now_s - last > prm.stale_after_s:
                 self._exposure_pids.pop(cam_id, None)
                 self._light_pids.pop(cam_id, None)
+                self._models.pop(cam_id, None)
             self._last_seen_s[cam_id] = now_s
         stats = {
-            cam_id: (
-                metrics.brightness(o.image, cfg.brightness_method),
+            cam_id: _Stats(
+                x=metrics.brightness(o.image, cfg.brightness_method),
                 # Eq. 6 only where Eq. 7 weighs the light: it costs a gradient and a histogram
-                metrics.quality(o.image)
+                quality=metrics.quality(o.image)
                 if prm.quality_weights and prm.light_combine == "weighted" else 1.0,
-                o.settings.exposure_value_us,
+                e_us=o.settings.exposure_value_us,
+                # the duty that lit the frame (its exposure window), else the last one sent
+                duty=o.duty if o.duty is not None else self._duty,
             )
             for cam_id, o in obs.items()
         }
+        if cfg.has_light:
+            for cam_id, o in obs.items():
+                if o.duty is not None:
+                    st = stats[cam_id]
+                    self._model(cam_id).add(o.time_s, st.x, st.e_us, st.duty)
         masters = [c for c in cfg.master_ids if c in obs] or list(obs)
-        duty_obs = next((o.duty for o in obs.values() if o.duty is not None), self._duty)
+        duty_obs = float(np.median([stats[c].duty for c in masters])) if obs else self._duty
         diag: dict[str, object] = {
-            "cameras": {c: {"brightness": b, "quality": q} for c, (b, q, _) in stats.items()},
+            "cameras": {c: {"brightness": st.x, "quality": st.quality}
+                        for c, st in stats.items()},
             "masters_present": masters,
         }
         decision = Decision(publish={c: True for c in obs}, diagnostics=diag)
@@ -191,72 +259,209 @@ class ConsensusController(Controller):
             decision.duty = self._duty if cfg.has_light else None
             return decision
 
+        # light first (Algorithm 1, lines 11-15): its change is fed into the exposures below
+        future_duty = None
+        if cfg.has_light:
+            shown = float(np.median([o.duty for o in obs.values() if o.duty is not None])) \
+                if any(o.duty is not None for o in obs.values()) else None
+            light_lag = self._light_lag.lag
+            decided = self._light_step(masters, stats, now_s, diag)
+            decided = self._cautious(decided, stats, diag)
+            decision.duty, future_duty = self._schedule_light(decided, light_lag)
+            self._light_lag.cycle(shown, decision.duty)
+            diag["timing"] = {"exposure_lag": self._exposure_lag(),
+                              "light_lag": self._light_lag.lag, "held": len(self._pending)}
+
         cap_us = self._exposure_cap_us(duty_obs)
         groups = [("shared", masters, list(obs))] if prm.shared_settings else [
             (c, [c], [c]) for c in obs
         ]
         exposure_diag = {}
         for key, members, targets in groups:
-            x = float(np.mean([stats[c][0] for c in members]))
-            e_obs = float(np.median([stats[c][2] for c in members]))
-            new_e, comp = self._exposure_step(key, x, e_obs, cap_us, now_s)
+            x = float(np.mean([stats[c].x for c in members]))
+            e_obs = float(np.median([stats[c].e_us for c in members]))
+            ratio = self._light_ratio(members, stats, future_duty)
+            new_e, comp = self._exposure_step(key, x, e_obs, cap_us, now_s, ratio)
             settings = self._plan().split(new_e)
             for c in targets:
                 decision.settings[c] = settings
                 self._settings[c] = settings
-            exposure_diag[key] = {"brightness": x, "exposure_value_us": new_e, **comp}
+            exposure_diag[key] = {"brightness": x, "exposure_value_us": new_e,
+                                  "light_ratio": ratio, **comp}
         diag["exposure"] = exposure_diag
-
-        if cfg.has_light:
-            decision.duty = self._light_step(masters, stats, duty_obs, now_s, diag)
+        for c, o in obs.items():
+            lag = self._exposure_lags.get(c)
+            if lag is None:
+                lag = self._exposure_lags[c] = LagEstimator(prior=EXPOSURE_LAG_PRIOR,
+                                                            min_change=0.05)
+            lag.cycle(math.log(o.settings.exposure_value_us),
+                      math.log(self._settings[c].exposure_value_us) if c in self._settings
+                      else None)
         return decision
 
+    # -- timing (align_light) -----------------------------------------------------------------
+    def _exposure_lag(self) -> int:
+        lags = [e.lag for e in self._exposure_lags.values()]
+        return int(np.median(lags)) if lags else EXPOSURE_LAG_PRIOR
+
+    def _schedule_light(self, decided: float, light_lag: int) -> tuple[float, float]:
+        """(duty to send now, duty that will light the frames the exposures sent now reach).
+
+        Exposure settings sent now reach the frame ``exposure_lag`` cycles on; a duty sent now
+        lights the frame ``light_lag`` cycles on. With a slower camera the decision is held back
+        by the difference, so both reach the same frame; with a slower light that frame is lit
+        by a duty already sent.
+        """
+        hold = self._exposure_lag() - light_lag
+        if not self.params.align_light:
+            hold = 0
+        self._pending.append(decided)
+        while len(self._pending) > max(hold, 0) + 1:
+            self._pending.popleft()
+        send = self._pending[0]
+        self._sent.append(send)
+        self._duty = send
+        if hold >= 0 or not self.params.align_light:
+            return send, decided
+        back = -hold  # that frame is lit by the duty sent `back` cycles ago
+        return send, self._sent[-1 - back] if back < len(self._sent) else self._sent[0]
+
+    def _cautious(self, decided: float, stats: dict[str, _Stats],
+                  diag: dict[str, object]) -> float:
+        """A duty step no larger than the cameras' light models can feed forward: while a
+        camera's frames leave the ratio L(d_new)/L(d_frame) uncertain by more than
+        ``max_ff_spread_stops`` (κ and the dead zone not yet told apart, just after start-up),
+        the step towards ``decided`` is shortened until it is not (bisection), so the first
+        steps of light teach the models instead of overshooting the exposures."""
+        prm = self.params
+        if not prm.light_feedforward:
+            return decided
+        # the cameras near or above T: where a feed-forward error becomes an overshoot (one
+        # far below T only gets closer to it), and whose frames the model can read (unclipped)
+        target = self.config.target_brightness
+        cams = [(self._models[c], st) for c, st in stats.items()
+                if c in self._models and CAUTIOUS_FROM * target <= st.x
+                <= self._models[c].clip_high]
+
+        def spread(duty: float) -> float:
+            return max((m.ratio_spread_stops(st.duty, duty) for m, st in cams), default=0.0)
+
+        start = float(np.median([st.duty for st in stats.values()]))
+        # a camera near T whose frames have not yet shown the LED's effect: probe with a small
+        # step of (duty + floor), so its first light cannot double it before it is modelled
+        probing = any(CAUTIOUS_FROM * target <= st.x <= 245.0 for c, st in stats.items()
+                      if c not in self._models or self._models[c].undetermined)
+        if probing and decided > start:
+            floor = prm.light_floor_duty
+            decided = min(decided, (start + floor) * 2.0**prm.probe_step_stops - floor)
+        if spread(decided) <= prm.max_ff_spread_stops:
+            return decided
+        # at least half the step: the light must move for the models to learn its effect
+        lo, hi = MIN_CAUTIOUS_STEP, 1.0  # fraction of the step from `start` towards `decided`
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if spread(start + mid * (decided - start)) \
+                <= prm.max_ff_spread_stops else (lo, mid)
+        duty = start + lo * (decided - start)
+        diag["light_cautious"] = {"decided": decided, "sent": duty}
+        return duty
+
+    def _light_ratio(self, members: list[str], stats: dict[str, _Stats],
+                     future_duty: float | None) -> float:
+        """Feed-forward: the factor by which the light reaching the group's frames will change
+        between the duty that lit them and the duty of the frames the new exposure reaches."""
+        if future_duty is None or not self.params.light_feedforward:
+            return 1.0
+        logs = []
+        for c in members:
+            model, st = self._models.get(c), stats[c]
+            if model is None or model.fit is None or not (
+                    model.clip_low <= st.x <= model.clip_high):
+                continue  # no model yet, or a clipped frame: no feed-forward
+            logs.append(math.log(model.light_ratio(st.duty, future_duty)))
+        return math.exp(float(np.mean(logs))) if logs else 1.0
+
+    # -- exposure (Algorithm 1, lines 5-10) ---------------------------------------------------
     def _exposure_step(
-        self, key: str, x: float, e_obs_us: float, cap_us: float, now_s: float
+        self, key: str, x: float, e_obs_us: float, cap_us: float, now_s: float,
+        light_ratio: float = 1.0,
     ) -> tuple[float, dict[str, float]]:
+        """Eq. 5 on the error in stops; the exposure moves by u − log2(light_ratio): the PID's
+        correction of the frame, less the change of light the next frames will get."""
         prm, lim = self.params, self.config.limits
         target = self.config.target_brightness
         error_stops = math.log2(target / min(max(x, 0.5), 255.0))
         if x >= 254.5:  # saturated: X̃ is only a lower bound, step down at least one stop
             error_stops = min(error_stops, -1.0)
+        ff_stops = math.log2(light_ratio)
+        hi = max(min(prm.max_step_stops, math.log2(cap_us / e_obs_us)), 0.0)
+        lo = min(max(-prm.max_step_stops, math.log2(lim.min_value_us / e_obs_us)), 0.0)
         pid = self._pid(self._exposure_pids, key, prm.exposure_pid)
-        pid.output_max = max(min(prm.max_step_stops, math.log2(cap_us / e_obs_us)), 0.0)
-        pid.output_min = min(max(-prm.max_step_stops, math.log2(lim.min_value_us / e_obs_us)), 0.0)
+        pid.output_max = hi + ff_stops
+        pid.output_min = lo + ff_stops
         u = pid.update(error_stops, now_s, measurement=-error_stops)
-        new_e = min(max(e_obs_us * 2.0**u, lim.min_value_us), cap_us)
+        new_e = min(max(e_obs_us * 2.0 ** (u - ff_stops), lim.min_value_us), cap_us)
         c = pid.components
-        return new_e, {"error_stops": error_stops, "p": c.p, "i": c.i, "d": c.d}
+        return new_e, {"error_stops": error_stops, "p": c.p, "i": c.i, "d": c.d,
+                       "feedforward_stops": -ff_stops}
 
+    # -- light (Algorithm 1, lines 11-15) -----------------------------------------------------
     def _light_step(
         self,
         masters: list[str],
-        stats: dict[str, tuple[float, float, float]],
-        duty_obs: float,
+        stats: dict[str, _Stats],
         now_s: float,
         diag: dict[str, object],
     ) -> float:
         prm = self.params
         e_ref = self._light_reference_us()
-        levels, qualities, light_diag = [], [], {}
+        levels, qualities, light_diag = {}, {}, {}
         for c in masters:
-            x, q, e_us = stats[c]
+            st = stats[c]
             # brightness at e_ref; a camera cannot see beyond 255, nor can the estimate
-            x_hat = min(x * (e_ref / e_us) ** (1.0 / prm.response_gamma), 255.0)
-            u = self._light_pid_update(c, x_hat, duty_obs, now_s)
-            levels.append(duty_obs + u)  # Algorithm 1, line 14: L_j = L_p + u_l(t)
-            qualities.append(q)
+            x_hat = min(st.x * (e_ref / st.e_us) ** (1.0 / prm.response_gamma), 255.0)
+            u = self._light_pid_update(c, x_hat, st.duty, now_s)
+            levels[c] = st.duty + u  # Algorithm 1, line 14: L_j = L_p + u_l(t)
+            qualities[c] = st.quality
             comp = self._light_pids[c].components
-            light_diag[c] = {"x_hat": x_hat, "level": duty_obs + u, "p": comp.p, "i": comp.i,
-                             "d": comp.d}
-        weights = metrics.quality_weights(qualities)  # Eq. 7
+            light_diag[c] = {"x_hat": x_hat, "level": st.duty + u, "p": comp.p, "i": comp.i,
+                             "d": comp.d, **self._authority(c, st, e_ref)}
+        # masters the LED can bring to T; all of them when it can bring none (all want more)
+        lit = [c for c in masters if c not in self._out_of_reach] or list(masters)
+        weights = metrics.quality_weights([qualities[c] for c in lit])  # Eq. 7
         # Algorithm 1, line 15 (weighted), or the most demanding master (max)
-        duty = float(max(levels) if prm.light_combine == "max" else np.dot(weights, levels))
+        duty = float(max(levels[c] for c in lit) if prm.light_combine == "max"
+                     else np.dot(weights, [levels[c] for c in lit]))
         duty = min(max(duty, prm.min_duty), prm.max_duty)
-        for c, w in zip(masters, weights, strict=True):
+        for c in masters:
+            light_diag[c]["weight"] = 0.0
+        for c, w in zip(lit, weights, strict=True):
             light_diag[c]["weight"] = float(w)
-        diag["light"] = {"duty": duty, "masters": light_diag}
-        self._duty = duty
+        diag["light"] = {"duty": duty, "masters": light_diag,
+                         "out_of_reach": sorted(self._out_of_reach)}
         return duty
+
+    def _authority(self, cam_id: str, st: _Stats, e_ref: float) -> dict[str, object]:
+        """Whether the LED can bring master ``cam_id`` to T: its frame carried by its light model
+        to the exposure caps and ``max_duty``. When even the most any fit consistent with its
+        frames allows is short of (1 − margin)·T, it is out of reach (left out of the light);
+        back in when the best fit says it would reach T."""
+        prm, target = self.params, self.config.target_brightness
+        model = self._models.get(cam_id)
+        if model is None or model.fit is None or not prm.light_authority:
+            self._out_of_reach.discard(cam_id)
+            return {"reach": None}
+        if not model.clip_low <= st.x <= model.clip_high:
+            return {"reach": None}  # a clipped frame cannot be carried: the last verdict stands
+        e_to = max(e_ref, st.e_us)
+        reach = model.brightness_at(st.x, st.e_us, st.duty, e_to, prm.max_duty)
+        bound = model.brightness_bound(st.x, st.e_us, st.duty, e_to, prm.max_duty)
+        if bound < (1.0 - prm.authority_margin) * target:
+            self._out_of_reach.add(cam_id)
+        elif reach >= target:
+            self._out_of_reach.discard(cam_id)
+        return {"reach": reach, "reach_bound": bound, "share": model.share(st.duty),
+                "kappa": model.kappa}
 
     def _light_pid_update(self, cam_id: str, x_hat: float, duty_obs: float, now_s: float) -> float:
         """u_l(t) of Algorithm 1, line 13, as a duty increment bounded to [min_duty, max_duty]."""
@@ -276,3 +481,13 @@ class ConsensusController(Controller):
         error = math.log2(target / max(x_hat, 0.5))
         u = pid.update(error, now_s, measurement=-error)
         return base * (2.0**u - 1.0)
+
+
+@dataclass(frozen=True)
+class _Stats:
+    """What the controller reads from one camera's frame."""
+
+    x: float  # brightness X̃ (Eq. 2)
+    quality: float  # f_i (Eq. 6), 1 when unused
+    e_us: float  # exposure value of the frame
+    duty: float  # the duty that lit it

@@ -1,0 +1,242 @@
+"""How each camera's brightness answers the light, estimated online from its own frames.
+
+Seed 000 lets the light serve every master camera (Algorithm 1, lines 11–15) but says nothing of a
+master the LED cannot light, nor of how a change of duty reaches the other cameras' exposure. Both
+need to know, per camera, how its brightness moves with the duty that lit its frame — which
+depends on where it looks (inverse-square and beam falloff, ambient light) and on its response,
+neither of which a controller is told. This module estimates it from what a controller does see:
+each frame's brightness X̃ (Eq. 2), its exposure value e = t·10^(g/20) and the duty d that lit it
+(``Observation.duty``).
+
+Model of camera j over a few seconds (the robot moves slowly against the window):
+
+    X̃ = c · (e · L_j(d))^κ_j,      L_j(d) = A_j + B_j · max(d − d₀, 0)
+
+L_j is the light reaching the camera: A_j ≥ 0 the ambient part, the rest the LED's (d₀ its
+driver's dead zone, no light below it). κ_j is the camera's exposure elasticity
+d log X̃ / d log e — 1 for a linear camera, ≈ 0.45 for gamma 2.2, less where part of the image
+clips — which turns a change of light into the exposure change that cancels it. The fit: for each
+κ and d₀ of a grid, Y = X̃^(1/κ)/e is linear in max(d − d₀, 0), so A and B come from a weighted
+least-squares line (relative errors); (κ, d₀) is the grid pair with the least squared error in
+log X̃, plus a weak pull towards the prior ``kappa_prior`` (the controller's ``response_gamma``)
+where the data cannot tell. A fit needs ``min_samples`` unclipped frames spanning
+``min_span_duty`` of duty; otherwise (a steady light says nothing about B) the last fit is kept.
+
+What the controller reads from it:
+
+* :meth:`LightModel.light_ratio` — L(d_to)/L(d_from): the factor by which a duty change scales
+  the camera's light, hence 1/ratio is the feed-forward on its exposure.
+* :meth:`LightModel.brightness_at` — the brightness the camera would have at another exposure and
+  duty (κ-extrapolation); :meth:`LightModel.brightness_bound` the most it could have under any
+  fit the frames cannot tell from the best — at the exposure caps and the largest duty, whether
+  the LED can bring it to the target at all (its *authority* over the light).
+* :meth:`LightModel.ratio_spread_stops` — how uncertain that ratio still is: a duty step whose
+  effect the frames cannot yet tell within a small part of a stop is too big to feed forward.
+* :meth:`LightModel.share` — the LED's share of the camera's light at a duty (diagnostics).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+KAPPA_GRID = np.exp(np.linspace(math.log(0.15), math.log(1.6), 33))
+"""Exposure elasticities tried by the fit (0.15 … 1.6, geometric)."""
+DEAD_ZONE_GRID = np.linspace(0.0, 0.15, 16)
+"""Dead zones tried by the fit (duty below which the LED gives no light)."""
+NOISE_FLOOR_LOG = 0.01
+"""Least noise assumed on log X̃ (1 %) when telling fits apart."""
+
+
+@dataclass(frozen=True)
+class LightFit:
+    """One camera's fitted light response: L(d) = a + b·max(d − dead_zone, 0) (relative units)
+    and its exposure elasticity κ."""
+
+    a: float
+    b: float
+    dead_zone: float
+    kappa: float
+    duty_lo: float
+    duty_hi: float
+    rms_log: float
+    samples: int
+
+    def light(self, duty: float) -> float:
+        """L(duty), floored at a small part of the light at the top of the fitted range (a dark
+        camera in the dead zone reads as little light, never as none)."""
+        led = self.b * max(duty - self.dead_zone, 0.0)
+        top = self.a + self.b * max(self.duty_hi - self.dead_zone, 0.0)
+        return max(self.a + led, 0.02 * top, 1e-12)
+
+
+class LightModel:
+    """Online fit of one camera's X̃ = c·(e·(A + B·d))^κ over its recent frames."""
+
+    def __init__(
+        self,
+        window_s: float = 4.0,
+        max_samples: int = 160,
+        min_samples: int = 3,
+        min_span_duty: float = 0.03,
+        kappa_prior: float = 1.0,
+        prior_weight: float = 2e-5,
+        clip_low: float = 3.0,
+        clip_high: float = 245.0,
+    ) -> None:
+        self.window_s = window_s
+        self.min_samples = min_samples
+        self.min_span_duty = min_span_duty
+        self.kappa_prior = kappa_prior
+        self.prior_weight = prior_weight
+        self.clip_low, self.clip_high = clip_low, clip_high
+        self._samples: deque[tuple[float, float, float, float]] = deque(maxlen=max_samples)
+        self.fit: LightFit | None = None
+        self._near: list[LightFit] = []
+        self._undetermined = True
+
+    def reset(self) -> None:
+        self._samples.clear()
+        self.fit = None
+        self._near = []
+        self._undetermined = True
+
+    def add(self, t_s: float, brightness: float, exposure_value_us: float, duty: float) -> None:
+        """One frame: its brightness X̃, exposure value and the duty that lit it. Clipped frames
+        (X̃ outside [clip_low, clip_high]) say little about the light and are left out."""
+        if not (self.clip_low <= brightness <= self.clip_high) or exposure_value_us <= 0:
+            return
+        if not all(math.isfinite(v) for v in (t_s, brightness, exposure_value_us, duty)):
+            return
+        self._samples.append((float(t_s), float(duty), math.log(exposure_value_us),
+                              math.log(brightness)))
+        while self._samples and self._samples[0][0] < t_s - self.window_s:
+            self._samples.popleft()
+        self._refit()
+
+    def _refit(self) -> None:
+        if len(self._samples) < self.min_samples:
+            return
+        data = np.asarray(self._samples)
+        d, log_e, log_x = data[:, 1], data[:, 2], data[:, 3]
+        lo, hi = float(d.min()), float(d.max())
+        if hi - lo < self.min_span_duty:
+            return  # a steady light: the last fit stands
+        k = KAPPA_GRID[:, None, None]  # axes: κ, dead zone, sample
+        z = log_x / k - log_e  # log Y for every κ
+        z = z - z.max(axis=2, keepdims=True)  # relative units: Y <= 1
+        y = np.exp(z)
+        u = np.maximum(d - DEAD_ZONE_GRID[None, :, None], 0.0)  # LED drive past the dead zone
+        w = 1.0 / y**2  # weights for relative errors
+        # weighted least squares y ≈ a + b·u, one 2×2 system per (κ, dead zone)
+        s0, s1, s2 = w.sum(2), (w * u).sum(2), (w * u * u).sum(2)
+        t0, t1 = (w * y).sum(2), (w * y * u).sum(2)
+        det = s0 * s2 - s1 * s1
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ok = det > 1e-12 * s0 * s2
+            b = np.where(ok, (s0 * t1 - s1 * t0) / np.where(ok, det, 1.0), 0.0)
+            a = np.where(ok, (t0 - b * s1) / s0, t0 / s0)
+            flat = (b < 0) | (a < 0)  # the light can neither darken a camera nor be negative
+            a = np.where(flat, t0 / s0, a)
+            b = np.where(flat, 0.0, b)
+            pred = np.maximum(a[..., None] + b[..., None] * u, 1e-300)
+            res = k * (z - np.log(pred))
+        sse = (res**2).sum(2)
+        n = len(d)
+        # weak priors where the data cannot tell: κ near the controller's, the least dead zone
+        prior = (self.prior_weight * n * np.log(KAPPA_GRID / self.kappa_prior)[:, None] ** 2
+                 + 1e-2 * self.prior_weight * n * (DEAD_ZONE_GRID / DEAD_ZONE_GRID[-1])[None, :])
+        cost = np.where(np.isfinite(sse), sse + prior, np.inf)
+        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        if not math.isfinite(float(cost[i, j])):
+            return
+        # the fits the data cannot tell from the best (within ~2 sigma of the noise it shows):
+        # what the camera could do beyond the frames seen is only known as far as they agree
+        tol = 4.0 * max(float(sse[i, j]) / max(n - 3, 1), NOISE_FLOOR_LOG**2)
+        near = np.isfinite(sse) & (sse <= sse[i, j] + tol)
+        undetermined = near & ~ok  # every frame at one drive: B could be anything
+        fit = LightFit(a=float(a[i, j]), b=float(b[i, j]), dead_zone=float(DEAD_ZONE_GRID[j]),
+                       kappa=float(KAPPA_GRID[i]), duty_lo=lo, duty_hi=hi,
+                       rms_log=float(math.sqrt(sse[i, j] / n)), samples=n)
+        if not self._replaces(fit, d, log_e, log_x):
+            return
+        self.fit = fit
+        self._near = [LightFit(a=float(a[p, q]), b=float(b[p, q]),
+                               dead_zone=float(DEAD_ZONE_GRID[q]), kappa=float(KAPPA_GRID[p]),
+                               duty_lo=lo, duty_hi=hi, rms_log=0.0, samples=n)
+                      for p, q in zip(*np.nonzero(near & ok), strict=True)]
+        self._undetermined = bool(undetermined.any())
+
+    def _replaces(self, fit: LightFit, d: np.ndarray, log_e: np.ndarray,
+                  log_x: np.ndarray) -> bool:
+        """Whether a new fit should replace the current one. A fit on a narrower range of duty
+        than the current one's (by more than 10 %) knows less about the LED (a steady light
+        after start-up leaves only a sliver of duty in the window): it replaces the current one
+        only once that no longer explains the recent frames (the scene changed), judged with a
+        free scale (the scale drifts as the robot moves; the controller uses only ratios)."""
+        cur = self.fit
+        if cur is None or fit.duty_hi - fit.duty_lo >= 0.9 * (cur.duty_hi - cur.duty_lo):
+            return True
+        light = np.maximum(cur.a + cur.b * np.maximum(d - cur.dead_zone, 0.0), 1e-300)
+        res = log_x - cur.kappa * (log_e + np.log(light))
+        stale_rms = float(np.std(res))
+        return stale_rms > 3.0 * max(fit.rms_log, NOISE_FLOOR_LOG)
+
+    # -- what a controller reads --------------------------------------------------------------
+    def light_ratio(self, duty_from: float, duty_to: float) -> float:
+        """L(duty_to) / L(duty_from): how a change of duty scales this camera's light (1 until
+        a fit exists)."""
+        f = self.fit
+        if f is None:
+            return 1.0
+        return f.light(duty_to) / f.light(duty_from)
+
+    def brightness_at(self, brightness: float, exposure_value_us: float, duty: float,
+                      to_exposure_value_us: float, to_duty: float) -> float:
+        """The brightness of a frame (X̃ at e, d) carried to another exposure and duty."""
+        f = self.fit
+        kappa = f.kappa if f is not None else self.kappa_prior
+        gain = (to_exposure_value_us / exposure_value_us) * self.light_ratio(duty, to_duty)
+        return float(brightness * gain**kappa)
+
+    def brightness_bound(self, brightness: float, exposure_value_us: float, duty: float,
+                         to_exposure_value_us: float, to_duty: float) -> float:
+        """The most :meth:`brightness_at` could be under any fit the frames cannot tell from the
+        best one (infinite while they leave the LED's effect undetermined, e.g. every frame
+        inside a possible dead zone): a camera is known to be out of the LED's reach only when
+        even this falls short."""
+        if self.fit is None or self._undetermined:
+            return math.inf
+        gain_e = to_exposure_value_us / exposure_value_us
+        return float(max(brightness * (gain_e * f.light(to_duty) / f.light(duty)) ** f.kappa
+                         for f in [self.fit, *self._near]))
+
+    def ratio_spread_stops(self, duty_from: float, duty_to: float) -> float:
+        """How uncertain :meth:`light_ratio` is: the spread, in stops, of L(duty_to)/L(duty_from)
+        over the fits the frames cannot tell apart (0 before any fit or while the LED's effect
+        is undetermined: nothing to say yet)."""
+        if self.fit is None or self._undetermined:
+            return 0.0
+        logs = [math.log2(f.light(duty_to) / f.light(duty_from)) for f in [self.fit, *self._near]]
+        return float(max(logs) - min(logs))
+
+    def share(self, duty: float) -> float | None:
+        """The LED's share of the camera's light at ``duty`` (None before a fit)."""
+        f = self.fit
+        if f is None:
+            return None
+        led = f.b * max(duty - f.dead_zone, 0.0)
+        return float(min(max(led / f.light(duty), 0.0), 1.0))
+
+    @property
+    def undetermined(self) -> bool:
+        """True while the frames say nothing of the LED's effect (no fit, or every frame at one
+        drive past the dead zone, e.g. all inside it)."""
+        return self.fit is None or self._undetermined
+
+    @property
+    def kappa(self) -> float:
+        return self.fit.kappa if self.fit is not None else self.kappa_prior
