@@ -245,8 +245,9 @@ def summarize(trace: Trace) -> RunMetrics:
     steady_total = len(spreads) + left_out if len(cams) > 1 else 0
     band_ok = all(v is not None for v in band_settle)
     orb = orb_stats(trace.grid_lumas, _grid_instants(trace), cams)
+    # in grid order, not arrival order: the sum of floats must not depend on thread timing
     grads = [metrics.gradient_magnitude(im, GRADIENT_DOWNSAMPLE)
-             for c in cams for im in trace.grid_lumas.get(c, {}).values()]
+             for c in cams for _, im in sorted(trace.grid_lumas.get(c, {}).items())]
     dt = 1.0 / trace.fps
     duration = len(trace.t_s) * dt
     n_std = np.mean([np.count_nonzero(trace.standard[c]) for c in cams])
