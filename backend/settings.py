@@ -4,11 +4,34 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import math
+import string
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import AliasChoices, Field, SecretStr, field_validator
+from pydantic import AliasChoices, Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+MIN_TOKEN_BITS = 128
+_CLASSES = (string.ascii_lowercase, string.ascii_uppercase, string.digits, "-_",
+            "".join(c for c in string.punctuation if c not in "-_"))
+
+
+def token_bits(token: str) -> float:
+    """A token's strength in bits as a guesser sees it: its length times log2 of the alphabet
+    it draws from — 16 for hex digits, else the character classes it uses (lower, upper,
+    digits, ``-_``, other punctuation; anything else counts 128 symbols). An estimate: it
+    refuses short tokens; a token of fewer than 8 distinct characters counts 0."""
+    if len(set(token)) < 8:
+        return 0.0
+    if all(c in string.hexdigits for c in token) and (token.islower() or token.isupper()
+                                                       or token.isdigit()):
+        alphabet = 16
+    else:
+        alphabet = sum(len(cls) for cls in _CLASSES if any(c in cls for c in token))
+        if any(not c.isascii() or not c.isprintable() for c in token):
+            alphabet += 128
+    return len(token) * math.log2(alphabet)
 
 
 class Settings(BaseSettings):
@@ -21,7 +44,21 @@ class Settings(BaseSettings):
         None, validation_alias=AliasChoices("LIGHTWELL_DATABASE_URL", "DATABASE_URL"),
         description="any SQLAlchemy URL; default: SQLite in data_dir",
     )
-    api_token: SecretStr | None = None
+    api_token: SecretStr | None = Field(
+        None, description="bearer token for every endpoint but /health and /ready (and the "
+        "dashboard); at least 128 bits, e.g. `openssl rand -hex 16`")
+    read_token: SecretStr | None = Field(
+        None, description="optional read-only token (monitors): GET endpoints and the "
+        "telemetry stream, never a change nor the dashboard; needs api_token")
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        default_factory=list,
+        description="Host header values accepted (comma-separated); default: the loopback "
+        "names on a loopback bind, the bound address (and loopback) on a specific address, "
+        "any on 0.0.0.0 (the token then guards)")
+    session_ttl_s: float = Field(
+        12 * 3600.0, gt=0, le=30 * 86400, description="a dashboard session cookie's life (s)")
+    max_body_bytes: int = Field(
+        1_000_000, ge=1024, le=64_000_000, description="largest request body accepted")
     rig: Path | None = Field(None, description="rig TOML file; default: the simulated rig")
     viser_port: int = Field(0, ge=0, le=65535, description="internal viser port; 0: any free")
     cors_origins: Annotated[list[str], NoDecode] = Field(
@@ -38,6 +75,35 @@ class Settings(BaseSettings):
     @classmethod
     def _empty_is_unset(cls, value: object) -> object:
         return None if value == "" else value
+
+    @field_validator("api_token", "read_token", mode="before")
+    @classmethod
+    def _strong(cls, value: object) -> object:
+        if value in ("", None):
+            return None
+        text = value.get_secret_value() if isinstance(value, SecretStr) else str(value)
+        bits = token_bits(text)
+        if bits < MIN_TOKEN_BITS:
+            raise ValueError(f"too weak: about {bits:.0f} bits, at least {MIN_TOKEN_BITS} are "
+                             "needed (e.g. `openssl rand -hex 16`, 32 hex digits)")
+        return value
+
+    @model_validator(mode="after")
+    def _read_token_needs_a_token(self) -> Settings:
+        if self.read_token is not None:
+            if self.api_token is None:
+                raise ValueError("read_token: needs LIGHTWELL_API_TOKEN (the read-only token "
+                                 "only restricts what a token can do)")
+            if self.read_token.get_secret_value() == self.api_token.get_secret_value():
+                raise ValueError("read_token: must differ from LIGHTWELL_API_TOKEN")
+        return self
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _hosts(cls, value: object) -> object:
+        if isinstance(value, str):
+            value = [h.strip().lower() for h in value.split(",") if h.strip()]
+        return value
 
     @field_validator("cors_origins", mode="before")
     @classmethod
@@ -72,6 +138,17 @@ class Settings(BaseSettings):
     @property
     def loopback(self) -> bool:
         return self.host == "localhost" or ipaddress.ip_address(self.host).is_loopback
+
+    def trusted_hosts(self) -> list[str]:
+        """Host names the service answers to (``"*"``: any): against DNS rebinding."""
+        if self.allowed_hosts:
+            return list(self.allowed_hosts)
+        names = ["127.0.0.1", "localhost", "::1"]
+        if self.loopback:
+            return names
+        if ipaddress.ip_address(self.host).is_unspecified:
+            return ["*"]
+        return [self.host.lower(), *names]
 
     def url(self) -> str:
         if self.database_url:

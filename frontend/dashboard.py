@@ -35,6 +35,7 @@ from frontend.panel_runs import RunsPanel
 from frontend.panel_scene3d import Scene3dPanel
 from frontend.panel_status import StatusPanel
 from frontend.panel_thumbnails import ThumbnailPanel
+from frontend.viser_guard import guard_viser
 
 NOTIFY_LEVELS = ("warning", "error")
 _COLOURS: dict[str, Any] = {"warning": "yellow", "error": "red", "info": "blue"}
@@ -55,6 +56,7 @@ class Dashboard:
         self.host, self._requested_port = host, port
         self.thumb_period_s, self.plot_period_s = 1.0 / thumb_hz, 1.0 / plot_hz
         self.server: viser.ViserServer | None = None
+        self.relay_secret: str | None = None  # viser's port admits only the relay (it sends it)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._unsubscribe: list[Any] = []
@@ -76,6 +78,11 @@ class Dashboard:
             return self
         server = viser.ViserServer(host=self.host, port=self._requested_port,
                                    label="Lightwell", verbose=False)
+        try:
+            self.relay_secret = guard_viser(server)
+        except Exception:
+            server.stop()
+            raise
         disable_share_url(server)
         server.gui.configure_theme(show_share_button=False, control_width="large",
                                    dark_mode=False, show_logo=False)

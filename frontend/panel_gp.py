@@ -17,6 +17,7 @@ import viser
 
 from backend.telemetry import Diagnostics
 from frontend._common import colour, dots, fmt_exposure, line, x_series
+from frontend.markup import md_text
 
 LEVELS_SHOWN = ("S", "L", "H", "M")  # the usual bracket level names; others are appended
 
@@ -120,5 +121,5 @@ class GpPanel:
             self.plot.data = data
             self.plot.visible = True
         n = len(fit.get("x") or [])
-        self.info.content = (f"**{key}** · {n} training samples · chosen exposure "
+        self.info.content = (f"**{md_text(key)}** · {n} training samples · chosen exposure "
                              f"**{fmt_exposure(float(fit.get('chosen_us') or 0.0))}**")

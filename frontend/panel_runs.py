@@ -11,6 +11,7 @@ import viser
 from backend import storage
 from backend.service import Service
 from frontend._common import TIME_SCALES, colour, line, resample, x_series
+from frontend.markup import md_text
 
 RECENT = 10
 REVIEW_LIMIT = 20000
@@ -22,7 +23,8 @@ def runs_markdown(runs: Sequence[storage.Run]) -> str:
     rows = ["| id | name | mode | status | started |", "|---|---|---|---|---|"]
     for r in runs:
         started = r.started_at.strftime("%m-%d %H:%M:%S") if r.started_at else "—"
-        rows.append(f"| {r.id} | {r.name} | {r.mode} | {r.status} | {started} |")
+        rows.append(f"| {r.id} | {md_text(r.name)} | {md_text(r.mode)} | {md_text(r.status)} "
+                    f"| {started} |")
     return "\n".join(rows)
 
 

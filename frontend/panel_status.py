@@ -9,6 +9,7 @@ import viser
 
 from backend.service import Service
 from backend.telemetry import Event, LoopStatus
+from frontend.markup import md_text
 
 EVENTS_SHOWN = 12
 _ICON = {"info": "", "warning": "**WARNING**", "error": "**ERROR**"}
@@ -26,14 +27,14 @@ def status_markdown(service: Service, status: LoopStatus | None) -> str:
             state = "converged"
         else:
             state = "*searching*"
-        rows.append(f"| {cam} | {state} |")
+        rows.append(f"| {md_text(cam)} | {state} |")
     sup = service.supervisor
     fault = status.light_fault if status else None
     lines = [
-        f"**Worker** {sup.worker_state} (restarts {sup.restarts})",
-        f"**Mode** {service.state.mode} · **cycle** {status.cycle if status else 0}"
+        f"**Worker** {md_text(sup.worker_state)} (restarts {sup.restarts})",
+        f"**Mode** {md_text(service.state.mode)} · **cycle** {status.cycle if status else 0}"
         + (f" · {status.cycle_ms:.1f} ms · missed {status.missed_cycles}" if status else ""),
-        f"**Light** {'**FAULT** ' + fault if fault else 'ok'}",
+        f"**Light** {'**FAULT** ' + md_text(fault) if fault else 'ok'}",
         f"**Run** {service.run_id if service.run_id is not None else '—'}",
         "", *rows,
     ]
@@ -47,7 +48,8 @@ def events_markdown(events: Iterable[Event]) -> str:
     out = []
     for ev in reversed(shown):
         stamp = time.strftime("%H:%M:%S", time.localtime(ev.t_s))
-        out.append(f"- {_ICON.get(ev.level, '')} `{stamp}` **{ev.kind}** {ev.message}")
+        out.append(f"- {_ICON.get(ev.level, '')} `{stamp}` **{md_text(ev.kind)}** "
+                   f"{md_text(ev.message)}")
     return "\n".join(out)
 
 

@@ -24,7 +24,9 @@ from backend.api import (
     ws,
 )
 from backend.api.allow import AllowHeaderMiddleware
+from backend.api.deps import AUTH_RESPONSES, ReadDep
 from backend.api.docs import mount_offline_docs
+from backend.api.guard import Guard
 from backend.jsonsafe import json_safe
 from backend.service import Service
 
@@ -49,15 +51,19 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
     mount_offline_docs(app)
     app.state.service = service
     app.state.telemetry_encoder = ws.Encoder(service.hub)  # shared by every WebSocket client
+    app.include_router(routes_status.router, prefix=PREFIX)
+    for module in (routes_control, routes_cameras, routes_runs, routes_calibrations):
+        app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep],
+                           responses=AUTH_RESPONSES)
+    app.include_router(ws.router)
+    # middleware, innermost first: Allow on 405s; the guard (Host, Origin, token, limits,
+    # before any body is read); CORS outermost, so a preflight needs no token
+    app.add_middleware(AllowHeaderMiddleware, routes_of=lambda: app.router.routes)
+    app.add_middleware(Guard, settings_of=lambda: service.settings)
     if service.settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=service.settings.cors_origins,
                            allow_methods=["GET", "PUT", "POST"],
                            allow_headers=["Authorization", "Content-Type"])
-    for module in (routes_status, routes_control, routes_cameras, routes_runs,
-                   routes_calibrations):
-        app.include_router(module.router, prefix=PREFIX)
-    app.include_router(ws.router)
-    app.add_middleware(AllowHeaderMiddleware, routes_of=lambda: app.router.routes)
 
     @app.exception_handler(StarletteHTTPException)
     async def _bad_body(request: Request, exc: StarletteHTTPException) -> JSONResponse:

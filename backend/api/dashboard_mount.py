@@ -15,5 +15,8 @@ def attach_dashboard(app: FastAPI, service: Service) -> None:
     dashboard = Dashboard(service, host="127.0.0.1", port=service.settings.viser_port)
     dashboard.start()
     service.on_close(dashboard.stop)
-    mount_dashboard_relay(app, dashboard.port,
-                          lambda auth, token: token_ok(service, auth, token))
+    settings = service.settings
+    check = (None if settings.api_token is None  # loopback without a token: open there
+             else lambda auth, token: token_ok(service, auth, token))
+    mount_dashboard_relay(app, dashboard.port, check, relay_secret=dashboard.relay_secret,
+                          session_ttl_s=settings.session_ttl_s)

@@ -1,10 +1,15 @@
 """Relay the viser dashboard (HTTP and WebSocket) through the API's one port.
 
-viser listens on 127.0.0.1 only and has no authentication; this relay puts it at ``/`` of the
-FastAPI app, behind the same token as ``/api`` when the service is off-loopback. A browser
-carries the token as ``?token=`` on its first visit: the relay answers with an HttpOnly cookie
-and a redirect to the same URL without the token, and the cookie then authorises the page, its
-assets and the websocket. Scripts may send ``Authorization: Bearer``.
+viser listens on 127.0.0.1 and has no authentication of its own; the dashboard guards its port
+with a secret made at each start that only this relay sends (``RELAY_SECRET_HEADER``; see
+``frontend/viser_guard.py``), so the relay is the one way in. It puts viser at ``/`` of the
+FastAPI app, behind the API token when one is set. A browser carries the token as ``?token=``
+on its first visit: the relay answers with a redirect to the same URL without the token and a
+session cookie — a random value of its own, never the token, HttpOnly, SameSite=Strict,
+``Secure`` under TLS, expiring after ``session_ttl_s`` — which then authorises the page, its
+assets and the websocket. Scripts may send ``Authorization: Bearer``. The read-only token opens
+no dashboard (the dashboard drives the robot). Host and Origin are checked before this relay
+runs (``backend/api/guard.py``).
 
 viser lets any client ask for a public share URL (a tunnel to share.viser.studio): the relay
 drops those client messages (``ShareUrlRequest`` / ``ShareUrlDisconnect``) and the dashboard also
@@ -19,6 +24,10 @@ import asyncio
 import contextlib
 import hmac
 import logging
+import secrets
+import threading
+import time
+from collections import OrderedDict
 from collections.abc import Callable
 from urllib.parse import urlencode
 
@@ -31,26 +40,56 @@ from starlette.requests import HTTPConnection
 
 logging.getLogger("httpx").setLevel(logging.WARNING)  # not one INFO line per relayed request
 
-TOKEN_COOKIE = "lightwell_token"
+SESSION_COOKIE = "lightwell_session"
 TOKEN_QUERY = "token"
+RELAY_SECRET_HEADER = "x-lightwell-relay"  # viser's guard lets in what carries this secret
+MAX_SESSIONS = 1000
 BLOCKED_CLIENT_MESSAGES = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
 _HOP_HEADERS = ("content-type", "content-encoding", "cache-control", "etag", "last-modified")
 
 # check_token(authorization_header, fallback_token) -> allowed; the fallback is the ``?token=``
-# query parameter or the cookie (backend.api.deps.token_ok has this shape).
+# query parameter (backend.api.deps.token_ok has this shape).
 TokenCheck = Callable[[str | None, str | None], bool]
 PortSource = int | Callable[[], int]
+SecretSource = str | Callable[[], str] | None
 
 
-def presented_fallback(conn: HTTPConnection) -> str | None:
-    """The token a browser carries without headers: ``?token=`` first, then the cookie."""
-    return conn.query_params.get(TOKEN_QUERY) or conn.cookies.get(TOKEN_COOKIE)
+class Sessions:
+    """Dashboard sessions: random ids, each valid until its expiry (in memory: a restart of
+    the service asks browsers for the token again). At most ``MAX_SESSIONS``, oldest dropped."""
+
+    def __init__(self, ttl_s: float) -> None:
+        self.ttl_s = ttl_s
+        self._expiry: OrderedDict[str, float] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def create(self) -> str:
+        sid = secrets.token_urlsafe(32)
+        with self._lock:
+            self._expiry[sid] = time.monotonic() + self.ttl_s
+            while len(self._expiry) > MAX_SESSIONS:
+                self._expiry.popitem(last=False)
+        return sid
+
+    def valid(self, sid: str | None) -> bool:
+        if not sid:
+            return False
+        now = time.monotonic()
+        with self._lock:
+            for old in [k for k, at in self._expiry.items() if at <= now]:
+                del self._expiry[old]
+            # constant time over the ids held: a valid id cannot be guessed by timing
+            return any(hmac.compare_digest(sid.encode(), k.encode()) for k in self._expiry)
 
 
-def authorised(conn: HTTPConnection, check_token: TokenCheck | None) -> bool:
+def authorised(conn: HTTPConnection, check_token: TokenCheck | None,
+               sessions: Sessions | None = None) -> bool:
+    """No token configured; a good Bearer header or ``?token=``; or a live session cookie."""
     if check_token is None:
         return True
-    return check_token(conn.headers.get("authorization"), presented_fallback(conn))
+    if sessions is not None and sessions.valid(conn.cookies.get(SESSION_COOKIE)):
+        return True
+    return check_token(conn.headers.get("authorization"), conn.query_params.get(TOKEN_QUERY))
 
 
 def token_checker(token: str | None) -> TokenCheck:
@@ -82,50 +121,68 @@ def _port(source: PortSource) -> int:
     return source() if callable(source) else source
 
 
+def _secret(source: SecretSource) -> dict[str, str]:
+    value = source() if callable(source) else source
+    return {RELAY_SECRET_HEADER: value} if value else {}
+
+
 def mount_dashboard_relay(app: FastAPI, viser_port: PortSource,
-                          check_token: TokenCheck | None = None) -> None:
+                          check_token: TokenCheck | None = None, *,
+                          relay_secret: SecretSource = None,
+                          session_ttl_s: float = 12 * 3600.0) -> Sessions:
     """Add the catch-all HTTP route and the WebSocket route relaying to viser on 127.0.0.1.
 
-    ``viser_port`` may be a callable, read per request (the dashboard may start after the app
-    is built). ``check_token`` of ``None`` means open (loopback service); otherwise a request it
-    rejects gets 401 (HTTP) or a policy-violation close (WebSocket, before accepting).
+    ``viser_port`` and ``relay_secret`` may be callables, read per request (the dashboard may
+    start after the app is built); the secret goes to viser with every relayed request.
+    ``check_token`` of ``None`` means open (loopback service without a token); otherwise a
+    request it rejects, without a live session, gets 401 (HTTP) or a policy-violation close
+    (WebSocket, before accepting). Returns the session store.
     """
+    sessions = Sessions(session_ttl_s)
 
     @app.websocket("/")
     async def dashboard_ws(websocket: WebSocket) -> None:
-        await _relay_ws(websocket, _port(viser_port), check_token)
+        await _relay_ws(websocket, _port(viser_port), check_token, sessions,
+                        _secret(relay_secret))
 
     @app.websocket("/{path:path}")
     async def dashboard_ws_path(websocket: WebSocket, path: str) -> None:
-        await _relay_ws(websocket, _port(viser_port), check_token)
+        await _relay_ws(websocket, _port(viser_port), check_token, sessions,
+                        _secret(relay_secret))
 
     @app.api_route("/{path:path}", methods=["GET", "HEAD"], include_in_schema=False)
     async def dashboard_http(request: Request, path: str) -> Response:
         if path == "api" or path.startswith("api/"):
             return JSONResponse({"detail": "Not Found"}, status_code=404)
-        if not authorised(request, check_token):
+        if not authorised(request, check_token, sessions):
             return JSONResponse({"detail": "missing or invalid token"}, status_code=401,
                                 headers={"WWW-Authenticate": "Bearer"})
-        query_token = request.query_params.get(TOKEN_QUERY)
-        if check_token is not None and query_token:
-            return _cookie_redirect(request, query_token)
-        return await _relay_http(request, path, _port(viser_port))
+        if check_token is not None and request.query_params.get(TOKEN_QUERY):
+            return _session_redirect(request, sessions)
+        return await _relay_http(request, path, _port(viser_port), _secret(relay_secret))
+
+    return sessions
 
 
-def _cookie_redirect(request: Request, token: str) -> Response:
-    """Set the token cookie and send the browser to the same URL without ``?token=``."""
+def _session_redirect(request: Request, sessions: Sessions) -> Response:
+    """Open a session and send the browser to the same URL without ``?token=``."""
     rest = [(k, v) for k, v in request.query_params.multi_items() if k != TOKEN_QUERY]
     url = request.url.path + (f"?{urlencode(rest)}" if rest else "")
     response = RedirectResponse(url, status_code=303)
-    response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict", path="/",
-                        secure=request.url.scheme == "https")
+    secure = request.url.scheme == "https" or request.headers.get(
+        "x-forwarded-proto", "").lower() == "https"
+    response.set_cookie(SESSION_COOKIE, sessions.create(), max_age=int(sessions.ttl_s),
+                        httponly=True, samesite="strict", path="/", secure=secure)
+    response.headers["cache-control"] = "no-store"
     return response
 
 
-async def _relay_http(request: Request, path: str, port: int) -> Response:
+async def _relay_http(request: Request, path: str, port: int,
+                      secret: dict[str, str]) -> Response:
     # the client's own Accept-Encoding, or none: httpx would otherwise offer gzip on its behalf
     # and a client that asked for nothing (plain curl) would get a compressed body
-    headers = {"accept-encoding": request.headers.get("accept-encoding", "identity")}
+    headers = {"accept-encoding": request.headers.get("accept-encoding", "identity"),
+               **secret}
     url = f"http://127.0.0.1:{port}/{path}"
     try:
         async with httpx.AsyncClient(timeout=10.0) as client:
@@ -141,14 +198,16 @@ async def _relay_http(request: Request, path: str, port: int) -> Response:
     return Response(body, status_code=upstream.status_code, headers=out)
 
 
-async def _relay_ws(websocket: WebSocket, port: int, check_token: TokenCheck | None) -> None:
-    if not authorised(websocket, check_token):
+async def _relay_ws(websocket: WebSocket, port: int, check_token: TokenCheck | None,
+                    sessions: Sessions, secret: dict[str, str]) -> None:
+    if not authorised(websocket, check_token, sessions):
         await websocket.close(code=1008)
         return
     offered = list(websocket.scope.get("subprotocols") or [])
     try:
         upstream = await websockets.connect(
             f"ws://127.0.0.1:{port}/", subprotocols=offered or None,  # type: ignore[arg-type]
+            additional_headers=secret or None,
             max_size=None, compression=None, open_timeout=10, ping_interval=None)
     except (OSError, websockets.WebSocketException, TimeoutError):
         await websocket.close(code=1011)

@@ -5,14 +5,14 @@ from __future__ import annotations
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse, PlainTextResponse
 
-from backend.api.deps import ServiceDep
+from backend.api.deps import AUTH_RESPONSES, ReadDep, ServiceDep
 from backend.api.schemas import Health, Ready
 from backend.jsonsafe import json_safe
 
 router = APIRouter(tags=["status"])
 
 
-@router.get("/status")
+@router.get("/status", dependencies=[ReadDep], responses=AUTH_RESPONSES)
 def get_status(service: ServiceDep) -> JSONResponse:
     return JSONResponse(json_safe(service.status(), as_text=False))  # NaN → null, not a 500
 
@@ -31,7 +31,8 @@ def ready(service: ServiceDep) -> JSONResponse:
     return JSONResponse(body, status_code=200 if ok else 503)
 
 
-@router.get("/metrics", response_class=PlainTextResponse)
+@router.get("/metrics", response_class=PlainTextResponse, dependencies=[ReadDep],
+            responses=AUTH_RESPONSES)
 def prometheus(service: ServiceDep) -> str:
     st = service.status()
     lines = [

@@ -91,7 +91,8 @@ class Encoder:
 @router.websocket("/api/v1/telemetry")
 async def telemetry(ws: WebSocket) -> None:
     service = ws.app.state.service
-    if not token_ok(service, ws.headers.get("authorization"), ws.query_params.get("token")):
+    if not token_ok(service, ws.headers.get("authorization"), ws.query_params.get("token"),
+                    write=False):  # (the guard checked already; either token reads)
         await ws.close(code=status.WS_1008_POLICY_VIOLATION)
         return
     await ws.accept()

@@ -9,11 +9,13 @@ from fastapi.testclient import TestClient
 from backend.api.app import create_app
 from tests.backend.service_fixture import start_service, wait_for
 
+LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
+
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     service = start_service(tmp_path_factory.mktemp("api"))
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         c.service = service
         yield c
 
@@ -147,7 +149,7 @@ def test_calibration_capture_list_activate(client):
 
 
 def test_websocket_subscription(client):
-    with client.websocket_connect("/api/v1/telemetry") as ws:
+    with client.websocket_connect("ws://127.0.0.1/api/v1/telemetry") as ws:
         ws.send_text("not json")
         assert "error" in ws.receive_json()
         ws.send_text(json.dumps({"subscribe": ["nope"]}))

@@ -19,6 +19,8 @@ from backend.service import Service
 from backend.settings import Settings
 from tests.backend.service_fixture import small_rig
 
+LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
+
 
 @pytest.mark.parametrize("name, value", [
     ("LIGHTWELL_PORT", "abc"), ("LIGHTWELL_PORT", "70000"), ("LIGHTWELL_HOST", "not-an-ip"),
@@ -47,7 +49,7 @@ def test_serve_exits_non_zero_naming_the_variable():
 def ws_client(tmp_path_factory):
     service = Service(Settings(data_dir=tmp_path_factory.mktemp("badws")), small_rig(),
                       start_worker=False)  # subscriptions need no worker
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         yield c
 
 
@@ -69,7 +71,7 @@ def ws_client(tmp_path_factory):
 ])
 def test_malformed_subscription_gets_an_error_and_the_connection_stays(ws_client, message,
                                                                        expected):
-    with ws_client.websocket_connect("/api/v1/telemetry") as ws:
+    with ws_client.websocket_connect("ws://127.0.0.1/api/v1/telemetry") as ws:
         ws.send_text(message)
         answer = ws.receive_json()
         assert expected in answer.get("error", ""), answer
@@ -78,7 +80,7 @@ def test_malformed_subscription_gets_an_error_and_the_connection_stays(ws_client
 
 
 def test_huge_and_binary_messages_are_refused_politely(ws_client):
-    with ws_client.websocket_connect("/api/v1/telemetry") as ws:
+    with ws_client.websocket_connect("ws://127.0.0.1/api/v1/telemetry") as ws:
         huge = json.dumps({"subscribe": [f"topic-{i}" for i in range(200_000)]})
         ws.send_text(huge)
         answer = ws.receive_json()

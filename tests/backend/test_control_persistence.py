@@ -14,11 +14,13 @@ from backend.api.app import create_app
 from backend.state_file import STATE_FILENAME
 from tests.backend.service_fixture import small_rig, start_service
 
+LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
+
 
 @pytest.fixture
 def client(tmp_path):
     service = start_service(tmp_path)
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         c.service = service
         yield c
     service.close()

@@ -109,7 +109,7 @@ def test_nan_infinity_or_huge_anywhere_in_a_modes_params_is_refused(mode):
 
 
 def test_a_repeated_master_is_refused():
-    with pytest.raises(ValueError, match="masters: .*once.*cam0"):
+    with pytest.raises(ValueError, match=r"masters: .*once.*cam0"):
         updated_state(ControlState(), {"masters": ["cam0", "cam0"]}, CAMERAS)
 
 

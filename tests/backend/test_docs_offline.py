@@ -10,11 +10,13 @@ from fastapi.testclient import TestClient
 from backend.api.app import create_app
 from tests.backend.service_fixture import start_service
 
+LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
+
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     service = start_service(tmp_path_factory.mktemp("docs"))
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         yield c
 
 

@@ -25,6 +25,8 @@ from backend.settings import Settings
 from backend.telemetry import CameraSample, Event, LightSample
 from tests.backend.service_fixture import start_service, wait_for
 
+LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
+
 RIGS = Path(__file__).resolve().parents[2] / "backend" / "rigs"
 FPS = 30.0
 
@@ -34,7 +36,7 @@ def client(tmp_path_factory):
     service = start_service(tmp_path_factory.mktemp("faults"))
     seen: list = []
     service.hub.subscribe(seen.extend)
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         c.service, c.seen = service, seen
         wait_for(lambda: any(isinstance(m, LightSample) and m.duty > 0.05 for m in seen),
                  what="the light to come on")

@@ -26,7 +26,9 @@ from backend.service import Service
 from backend.settings import Settings
 from tests.backend.service_fixture import free_port, http_ready, small_rig, wait_for
 
-TOKEN = "s3cret-token-for-tests"
+LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
+
+TOKEN = "s3cret-token-for-the-security-tests-7f1c"  # >= 128 bits (tokens are checked)
 CONTROL = [  # every endpoint that changes something
     ("PUT", "/api/v1/control", {"target_brightness": 80}),
     ("PUT", "/api/v1/control/manual", {"exposure_us": 2000, "gain_db": 0, "duty": 0.1}),
@@ -45,7 +47,7 @@ def _service(tmp_path, **settings) -> Service:
 @pytest.fixture(scope="module")
 def off_loopback(tmp_path_factory):
     service = _service(tmp_path_factory.mktemp("sec"), host="0.0.0.0", api_token=TOKEN)
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         yield c
 
 
@@ -76,7 +78,7 @@ def test_control_without_or_with_a_wrong_token_is_refused(off_loopback, method, 
 
 
 def test_off_loopback_without_a_configured_token_is_closed(tmp_path):
-    with TestClient(create_app(_service(tmp_path, host="0.0.0.0"))) as c:
+    with TestClient(create_app(_service(tmp_path, host="0.0.0.0")), base_url=LOCAL) as c:
         body = {"target_brightness": 80}
         assert c.put("/api/v1/control", json=body).status_code == 401
         assert c.put("/api/v1/control", json=body,
@@ -108,13 +110,14 @@ def _preflight(client, origin):
 def test_cors_is_closed_by_default(off_loopback):
     r = _preflight(off_loopback, "https://evil.example")
     assert "access-control-allow-origin" not in r.headers
-    r = off_loopback.get("/api/v1/control", headers={"Origin": "https://evil.example"})
+    r = off_loopback.get("/api/v1/control", headers={"Origin": "https://evil.example",
+                                                     "Authorization": f"Bearer {TOKEN}"})
     assert r.status_code == 200 and "access-control-allow-origin" not in r.headers
 
 
 def test_cors_opens_to_the_configured_origins_only(tmp_path):
     service = _service(tmp_path, cors_origins=["https://ops.example"])
-    with TestClient(create_app(service)) as c:
+    with TestClient(create_app(service), base_url=LOCAL) as c:
         ok = _preflight(c, "https://ops.example")
         assert ok.status_code == 200
         assert ok.headers["access-control-allow-origin"] == "https://ops.example"
@@ -172,8 +175,9 @@ def test_no_secret_in_logs_or_the_database(tmp_path):
                           ).status_code == 201
             assert c.get("/", params={"token": token + "x"}).status_code == 401
             assert c.get("/", params={"token": token}).status_code == 303  # cookie for browsers
-            assert c.get("/api/v1/samples", params={"t_start_s": token}).status_code == 422
-            assert c.get(f"/api/v1/no-such-{token}").status_code == 404
+            assert c.get("/api/v1/samples", params={"t_start_s": token},
+                         headers=good).status_code == 422
+            assert c.get(f"/api/v1/no-such-{token}", headers=good).status_code == 404
         with pytest.raises(InvalidStatus):
             connect(f"ws://127.0.0.1:{port}/api/v1/telemetry?token={token}x").close()
         with connect(f"ws://127.0.0.1:{port}/api/v1/telemetry?token={token}") as ws:

@@ -23,7 +23,7 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync",
                  "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
-TOKEN = "frontend-test-token"
+TOKEN = "frontend-test-token-of-the-dashboard-browser-tests"
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "frontend"
 
 
@@ -83,7 +83,8 @@ def served(service: Service, dashboard: Any) -> Iterator[ServedApp]:
     from backend.api.relay import mount_dashboard_relay
 
     app = create_app(service, close_service=False)
-    mount_dashboard_relay(app, dashboard.port, lambda auth, tok: token_ok(service, auth, tok))
+    mount_dashboard_relay(app, dashboard.port, lambda auth, tok: token_ok(service, auth, tok),
+                          relay_secret=dashboard.relay_secret)
     srv = ServedApp(app)
     yield srv
     srv.stop()

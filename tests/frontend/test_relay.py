@@ -18,7 +18,8 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from backend.api.relay import (
-    TOKEN_COOKIE,
+    RELAY_SECRET_HEADER,
+    SESSION_COOKIE,
     is_blocked_client_message,
     mount_dashboard_relay,
     token_checker,
@@ -58,20 +59,37 @@ def test_http_needs_the_token_off_loopback(served: ServedApp) -> None:
         assert page.status_code == 200 and "<html" in page.text.lower()
 
 
-def test_query_token_sets_an_httponly_cookie(served: ServedApp) -> None:
+def session_cookie(served: ServedApp) -> str:
+    """A dashboard session, as a browser gets one: ``?token=`` → 303 with the cookie."""
+    first = httpx.get(f"{served.url}/", params={"token": TOKEN})
+    assert first.status_code == 303
+    return f"{SESSION_COOKIE}={first.cookies[SESSION_COOKIE]}"
+
+
+def test_query_token_sets_an_httponly_session_cookie(served: ServedApp) -> None:
     with httpx.Client(base_url=served.url) as client:
         first = client.get("/", params={"token": TOKEN})
         assert first.status_code == 303 and first.headers["location"] == "/"
         cookie = first.headers["set-cookie"]
-        assert cookie.startswith(f"{TOKEN_COOKIE}=") and "httponly" in cookie.lower()
+        attributes = [a.strip().lower() for a in cookie.split(";")]
+        assert cookie.startswith(f"{SESSION_COOKIE}=")
+        assert "httponly" in attributes and "samesite=strict" in attributes
+        assert "max-age=43200" in attributes  # LIGHTWELL_SESSION_TTL_S, 12 h by default
+        assert TOKEN not in cookie  # a session value of its own, never the token
         page = client.get("/")  # the client now carries the cookie
         assert page.status_code == 200 and "<html" in page.text.lower()
+    with httpx.Client(base_url=served.url) as other:  # the token itself is no cookie
+        other.cookies.set(SESSION_COOKIE, TOKEN)
+        assert other.get("/").status_code == 401
+        other.cookies.set("lightwell_token", TOKEN)  # the old cookie, the raw token
+        assert other.get("/").status_code == 401
 
 
 def test_api_is_not_shadowed(served: ServedApp) -> None:
     with httpx.Client(base_url=served.url) as client:
-        control = client.get("/api/v1/control")
+        control = client.get("/api/v1/control", headers={"Authorization": f"Bearer {TOKEN}"})
         assert control.status_code == 200 and "target_brightness" in control.json()
+        assert client.get("/api/v1/control").status_code == 401  # reads need it too
         missing = client.get("/api/v1/no-such-thing",
                              headers={"Authorization": f"Bearer {TOKEN}"})
         assert missing.status_code == 404 and missing.headers["content-type"].startswith(
@@ -82,8 +100,11 @@ def test_websocket_needs_the_token(served: ServedApp) -> None:
     ws_url = served.url.replace("http", "ws")
     with pytest.raises(InvalidStatus):
         connect(ws_url, subprotocols=[SUBPROTOCOL], open_timeout=5).close()
+    with pytest.raises(InvalidStatus):
+        connect(ws_url, subprotocols=[SUBPROTOCOL], open_timeout=5,
+                additional_headers={"Cookie": f"{SESSION_COOKIE}=made-up"}).close()
     with connect(ws_url, subprotocols=[SUBPROTOCOL], open_timeout=5,
-                 additional_headers={"Cookie": f"{TOKEN_COOKIE}={TOKEN}"}) as ws:
+                 additional_headers={"Cookie": session_cookie(served)}) as ws:
         assert ws.subprotocol == SUBPROTOCOL
         assert isinstance(ws.recv(timeout=10), bytes)  # viser's state replay, relayed
 
@@ -117,9 +138,11 @@ def test_share_request_reaches_a_plain_viser_server() -> None:
 
 
 def test_share_request_is_refused_directly(dashboard: Any) -> None:
-    """On the loopback viser port itself: the dashboard unregistered viser's share handler."""
-    assert _connected_after_share_request(f"ws://127.0.0.1:{dashboard.port}",
-                                          dashboard.server) == []
+    """On the loopback viser port itself (with the relay's secret, which only the relay has):
+    the dashboard unregistered viser's share handler."""
+    assert _connected_after_share_request(
+        f"ws://127.0.0.1:{dashboard.port}", dashboard.server,
+        {RELAY_SECRET_HEADER: dashboard.relay_secret}) == []
 
 
 def test_share_request_is_dropped_by_the_relay(served: ServedApp) -> None:
@@ -159,16 +182,17 @@ def test_a_closed_dashboard_tab_logs_no_traceback(served: ServedApp) -> None:
     records = _Records()
     logger = logging.getLogger("uvicorn.error")
     logger.addHandler(records)
+    cookie = session_cookie(served)
     try:
         for _ in range(2):  # a tab killed mid-stream: the TCP connection drops, no close frame
             ws = connect(served.url.replace("http", "ws"), subprotocols=[SUBPROTOCOL],
-                         open_timeout=5, additional_headers={"Cookie": f"{TOKEN_COOKIE}={TOKEN}"})
+                         open_timeout=5, additional_headers={"Cookie": cookie})
             assert isinstance(ws.recv(timeout=10), bytes)
             ws.socket.shutdown(socket.SHUT_RDWR)
             ws.socket.close()
         # the relay has noticed both once a new connection is served after them
         with connect(served.url.replace("http", "ws"), subprotocols=[SUBPROTOCOL],
-                     open_timeout=5, additional_headers={"Cookie": f"{TOKEN_COOKIE}={TOKEN}"}
+                     open_timeout=5, additional_headers={"Cookie": cookie}
                      ) as ws:
             assert isinstance(ws.recv(timeout=10), bytes)
         # every relay has run its close once the server holds no connection any more
