@@ -1,4 +1,5 @@
-"""Timed scene events: light switches, passing lamps, an opening coming into view, pans.
+"""Timed scene events: light switches, passing lamps, an opening coming into view, pans, speed
+changes.
 
 A :class:`Timeline` answers "what is the scene's state at t?" as a :class:`SceneState`:
 ``ambient_factor`` multiplies the scene's own (ambient) irradiance (product of every light switch
@@ -64,7 +65,22 @@ class Pan(BaseModel):
         return self.dx * done, self.dy * done
 
 
-Event = Annotated[LightSwitch | PassingLamp | OpeningAhead | Pan, Field(discriminator="kind")]
+class SpeedChange(BaseModel):
+    """From ``at_s`` the robot's speed ramps linearly over ``ramp_s`` to ``speed_mps`` and its
+    yaw rate to ``yaw_rate_deg_s`` (None: unchanged). The conduit drives at the speed (it cannot
+    turn), a panorama turns at the yaw rate (it has no travel); see :mod:`hardware.sim.motion`.
+    """
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    kind: Literal["speed_change"] = "speed_change"
+    at_s: float = Field(ge=0.0)
+    speed_mps: float | None = Field(None, ge=0.0, le=20.0)
+    yaw_rate_deg_s: float | None = Field(None, ge=-720.0, le=720.0)
+    ramp_s: float = Field(0.5, ge=0.0, le=60.0)
+
+
+Event = Annotated[LightSwitch | PassingLamp | OpeningAhead | Pan | SpeedChange,
+                  Field(discriminator="kind")]
 
 
 @dataclass(frozen=True)
@@ -93,7 +109,7 @@ class Timeline:
             if isinstance(ev, PassingLamp):
                 extra += ev.peak_lx * math.exp(-0.5 * ((t_s - ev.at_s) / ev.width_s) ** 2)
                 continue
-            if ev.at_s > t_s or isinstance(ev, Pan):  # a pan moves the view, not the light
+            if ev.at_s > t_s or isinstance(ev, Pan | SpeedChange):  # motion, not light
                 continue
             if isinstance(ev, LightSwitch):
                 factor *= ev.factor

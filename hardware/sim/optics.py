@@ -135,18 +135,3 @@ def mosaic_from_bgr(image_bgr: np.ndarray) -> np.ndarray:
     out[1::2, 1::2] = image_bgr[1::2, 1::2, 0]
     return out
 
-
-def median_flow(geometry: CameraGeometry, points: np.ndarray, motion: np.ndarray) -> tuple[
-    float, float]:
-    """Median |du|, |dv| (px) of image points when the scene moves by ``motion`` (rig frame).
-
-    ``points`` is a sample (n, 3) of visible scene points; used for motion-blur lengths.
-    """
-    fwd = geometry.axes()[0]
-    ok = (points @ fwd > 1e-3) & ((points + motion) @ fwd > 1e-3)
-    if not np.any(ok):
-        return 0.0, 0.0
-    p0 = geometry.project(points[ok])
-    p1 = geometry.project(points[ok] + motion)
-    d = np.abs(p1 - p0)
-    return float(np.median(d[:, 0])), float(np.median(d[:, 1]))

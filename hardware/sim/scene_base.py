@@ -38,6 +38,12 @@ class SceneView(ABC):
         """Image motion (|du|/s, |dv|/s in px) at ``t_s``, for motion blur. Static by default."""
         return 0.0, 0.0
 
+    def image_speed_px_s(self, t_s: float) -> float:
+        """The median over the image of the image motion's magnitude (px/s) at ``t_s``: a
+        frame's blur in px is this times its exposure time (evaluation reads it; controllers
+        never do). Static by default."""
+        return 0.0
+
 
 def box_blur(img: np.ndarray, length_px: tuple[float, float], tmp: np.ndarray) -> np.ndarray:
     """Motion blur: a box filter of the given (u, v) lengths when either spans >= 2 px.

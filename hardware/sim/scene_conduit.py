@@ -4,9 +4,14 @@ Geometry (rig frame, x along the axis): a cylinder of ``diameter_m`` about the x
 cameras and LED sit ``camera_height_m`` above the invert (the lowest line) and ``lateral_offset_m``
 left of the axis, so walls are at different distances for different cameras. The wall albedo is a
 seeded, periodic concrete texture (grain, stains, cracks) in surface coordinates (axial metres,
-arc metres); driving at ``speed_mps`` slides it past. Ambient light is near dark; an opening (a
-disc of bright ``opening_irradiance_lx`` at an axial position) replaces the wall beyond it and
-adds a glow to the walls as the robot approaches.
+arc metres); driving at ``speed_mps`` (changed over time by ``SpeedChange`` events,
+:mod:`hardware.sim.motion`) slides it past. Ambient light is near dark; an opening (a disc of
+bright ``opening_irradiance_lx`` at an axial position) replaces the wall beyond it and adds a glow
+to the walls as the robot approaches.
+
+Each view knows its exact image motion (for blur and for evaluation): the flow of a sample of
+visible points (one per 16 × 16 px, within 50 m) per 1 m/s of travel, by projecting each point
+moved 1 mm either way (a central difference, in float64).
 """
 
 from __future__ import annotations
@@ -18,11 +23,11 @@ import numpy as np
 
 from hardware.sim.events import Event, OpeningAhead, SceneState
 from hardware.sim.led import LedBar
+from hardware.sim.motion import MotionProfile
 from hardware.sim.optics import (
     CameraGeometry,
     bayer_channels,
     cylinder_hits,
-    median_flow,
     per_site,
 )
 from hardware.sim.scene_base import Scene, SceneView, box_blur
@@ -34,8 +39,7 @@ CONCRETE_TINT_RGB = (1.0, 0.97, 0.9)
 class _ConduitView(SceneView):
     def __init__(self, scene: ConduitScene, maps: tuple[np.ndarray, np.ndarray],
                  led_map: np.ndarray, amb_map: np.ndarray, u_hit: np.ndarray | None,
-                 u_rep_m: float, flow_px_per_m: tuple[float, float],
-                 site_gain: np.ndarray) -> None:
+                 u_rep_m: float, flow_px_per_m: np.ndarray, site_gain: np.ndarray) -> None:
         self.scene = scene
         self.shape = led_map.shape
         self._m1, self._m2 = maps
@@ -44,7 +48,12 @@ class _ConduitView(SceneView):
         self._u_hit = u_hit
         self._u_max = float(u_hit.max()) if u_hit is not None else -math.inf
         self._u_rep = u_rep_m
-        self._flow = flow_px_per_m
+        self._flow = flow_px_per_m  # (n, 2): (du, dv) of each sampled point per metre
+        self._median_flow = (float(np.median(np.abs(flow_px_per_m[:, 0]))),
+                             float(np.median(np.abs(flow_px_per_m[:, 1])))) \
+            if len(flow_px_per_m) else (0.0, 0.0)
+        self._median_speed = float(np.median(np.hypot(flow_px_per_m[:, 0], flow_px_per_m[:, 1])))\
+            if len(flow_px_per_m) else 0.0
         self._site = site_gain
         self._alb = np.empty(self.shape, np.float32)
         half = (self.shape[0] // 2, self.shape[1] // 2)
@@ -83,8 +92,11 @@ class _ConduitView(SceneView):
         return out
 
     def blur_px_per_s(self, t_s: float) -> tuple[float, float]:
-        v = abs(self.scene.speed_mps)
-        return self._flow[0] * v, self._flow[1] * v
+        v = abs(self.scene.motion.speed_mps(t_s))
+        return self._median_flow[0] * v, self._median_flow[1] * v
+
+    def image_speed_px_s(self, t_s: float) -> float:
+        return self._median_speed * abs(self.scene.motion.speed_mps(t_s))
 
 
 class ConduitScene(Scene):
@@ -121,6 +133,7 @@ class ConduitScene(Scene):
             raise ValueError("ambient_lx must be >= 0 and texel_m, period_m, max_range_m > 0")
         self.diameter_m = float(diameter_m)
         self.radius_m = radius
+        self._events = list(events or [])
         self.speed_mps = float(speed_mps)
         self.ambient_lx = float(ambient_lx)
         self.origin_m = np.array([0.0, lateral_offset_m, camera_height_m - radius], np.float32)
@@ -132,8 +145,21 @@ class ConduitScene(Scene):
         self.texture = concrete_albedo(rows, cols, self.texel_m, int(seed))
         self.texture2 = np.hstack([self.texture, self.texture])
 
+    @property
+    def speed_mps(self) -> float:
+        """The speed at the start (``SpeedChange`` events change it from there)."""
+        return self._speed_mps
+
+    @speed_mps.setter
+    def speed_mps(self, value: float) -> None:
+        self._speed_mps = float(value)
+        self.motion = MotionProfile(self._speed_mps, 0.0, self._events)
+        if self.motion.turns:
+            raise ValueError("the conduit scene cannot turn: its SpeedChange events may set "
+                             "speed_mps only, not yaw_rate_deg_s")
+
     def travel_m(self, t_s: float) -> float:
-        return self.speed_mps * t_s
+        return self.motion.travel_m(t_s)
 
     def opening_relative_m(self, st: SceneState, travel_m: float) -> float | None:
         """Distance ahead of the robot to the opening, or ``None``."""
@@ -163,9 +189,20 @@ class ConduitScene(Scene):
         tint = per_site(CONCRETE_TINT_RGB, bayer_channels(geometry.height, geometry.width))
         amb_map = (site_gain * tint).astype(np.float32)
         led_map = (amb_map * led_lx).astype(np.float32)
-        sample = (points - self.origin_m)[::16, ::16].reshape(-1, 3)
+        sample = (points - self.origin_m)[::16, ::16].reshape(-1, 3).astype(np.float64)
         near = t[::16, ::16].reshape(-1) < 50.0
-        flow = median_flow(geometry, sample[near], np.array([-1.0, 0.0, 0.0]))
+        flow = _flow_per_m(geometry, sample[near])
         u_rep = float(np.clip(np.median(u_hit[::16, ::16]), -20.0, 20.0))
         keep_u = u_hit.astype(np.float32) if float(u_hit.max()) > 0.5 else None
         return _ConduitView(self, maps, led_map, amb_map, keep_u, u_rep, flow, site_gain)
+
+
+def _flow_per_m(geometry: CameraGeometry, points: np.ndarray, step_m: float = 1e-3
+                ) -> np.ndarray:
+    """(du, dv) (n, 2) in px of each point (rig frame, relative to the camera) per metre the
+    robot travels forward: the scene moves back by ``step_m`` either way (central difference)."""
+    fwd = geometry.axes()[0]
+    ok = points @ fwd > 0.05
+    back = np.array([step_m, 0.0, 0.0])
+    d = (geometry.project(points[ok] - back) - geometry.project(points[ok] + back)) / (2 * step_m)
+    return d

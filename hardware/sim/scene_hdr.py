@@ -3,9 +3,11 @@
 A radiance map's linear values are scaled so that its mean luminance is ``mean_irradiance_lx``
 (lux-equivalent, see :mod:`hardware.sim.scene_base`). ``projection="equirect"`` treats the file as
 a 360° latitude–longitude panorama: each camera samples its own sector through its pinhole rays,
-and the robot may turn at ``yaw_rate_deg_s``. ``projection="planar"`` gives every camera the whole
-image (cropped to its aspect). The LED lights a notional surface ``led_distance_m`` away of albedo
-``led_albedo`` (a sphere for a panorama, a plane for a planar image).
+and the robot may turn at ``yaw_rate_deg_s`` (changed over time by ``SpeedChange`` events; a
+panorama has no travel, so their speeds do not apply). ``projection="planar"`` gives every
+camera the whole image (cropped to its aspect). The LED lights a notional surface
+``led_distance_m`` away of albedo ``led_albedo`` (a sphere for a panorama, a plane for a planar
+image).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 from hardware.base import MissingDependency
 from hardware.sim.events import Event
 from hardware.sim.led import LedBar
+from hardware.sim.motion import MotionProfile
 from hardware.sim.optics import CameraGeometry, mosaic_from_bgr
 from hardware.sim.scene_base import Scene, SceneView, box_blur
 
@@ -82,7 +85,8 @@ def _luminance(bgr: np.ndarray) -> np.ndarray:
 
 class _HdrView(SceneView):
     def __init__(self, scene: HdrScene, base: np.ndarray | None, maps: tuple | None,
-                 led_map: np.ndarray, site_gain: np.ndarray, focal_px: float) -> None:
+                 led_map: np.ndarray, site_gain: np.ndarray, focal_px: float,
+                 turn_speed_px: float = 0.0) -> None:
         self.scene = scene
         self.shape = led_map.shape
         self._base = base  # static radiance × site gain (planar, or panorama without rotation)
@@ -90,6 +94,7 @@ class _HdrView(SceneView):
         self._led = led_map
         self._site = site_gain
         self._focal = focal_px
+        self._turn_speed_px = turn_speed_px  # median image speed per rad/s of yaw
         self._tmp = np.empty(self.shape, np.float32) if base is None else None
 
     def render(self, t_s: float, led_output: float, scale: float, exposure_s: float,
@@ -114,7 +119,10 @@ class _HdrView(SceneView):
         return out
 
     def blur_px_per_s(self, t_s: float) -> tuple[float, float]:
-        return abs(math.radians(self.scene.yaw_rate_deg_s)) * self._focal, 0.0
+        return abs(math.radians(self.scene.motion.yaw_rate_deg_s(t_s))) * self._focal, 0.0
+
+    def image_speed_px_s(self, t_s: float) -> float:
+        return self._turn_speed_px * abs(math.radians(self.scene.motion.yaw_rate_deg_s(t_s)))
 
 
 class HdrScene(Scene):
@@ -145,6 +153,7 @@ class HdrScene(Scene):
         self.image_bgr = (img * (mean_irradiance_lx / mean_lum)).astype(np.float32)
         self.projection = projection
         self.yaw_rate_deg_s = float(yaw_rate_deg_s)
+        self.motion = MotionProfile(0.0, self.yaw_rate_deg_s, events or [])
         self.led_distance_m = float(led_distance_m)
         self.led_albedo = float(led_albedo)
         _h, _w = self.image_bgr.shape[:2]
@@ -158,7 +167,7 @@ class HdrScene(Scene):
         if self._rot_cache is not None and self._rot_cache[0] == t_s:
             return self._rot_cache[1]
         w = self.image_bgr.shape[1]
-        shift_px = -math.radians(self.yaw_rate_deg_s * t_s) / (2 * math.pi) * w
+        shift_px = -math.radians(self.motion.yaw_deg(t_s)) / (2 * math.pi) * w
         m = np.float32([[1, 0, shift_px], [0, 1, 0]])
         src = cv2.warpAffine(self._stack, m, (w, self._stack.shape[0]),
                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
@@ -190,10 +199,11 @@ class HdrScene(Scene):
         my[1::2, 1::2] += 2 * hp  # B sites
         maps = cv2.convertMaps(mx.astype(np.float32), my.astype(np.float32), cv2.CV_16SC2)
         base = None
-        if self.yaw_rate_deg_s == 0.0:
+        if not self.motion.turns:
             base = cv2.remap(self._stack, maps[0], maps[1], cv2.INTER_LINEAR,
                              borderMode=cv2.BORDER_WRAP) * site_gain
-        return _HdrView(self, base, maps, led_map, site_gain, geometry.focal_px)
+        return _HdrView(self, base, maps, led_map, site_gain, geometry.focal_px,
+                        _turn_speed_px(geometry, rays[::16, ::16].reshape(-1, 3)))
 
     def _fit(self, width: int, height: int) -> np.ndarray:
         """The image centre-cropped to the camera's aspect and resized to its resolution."""
@@ -208,3 +218,14 @@ class HdrScene(Scene):
             img = img[(h - ch) // 2 : (h - ch) // 2 + ch]
         interp = cv2.INTER_AREA if img.shape[1] > width else cv2.INTER_LINEAR
         return cv2.resize(img, (width, height), interpolation=interp)
+
+
+def _turn_speed_px(geometry: CameraGeometry, rays: np.ndarray, step_rad: float = 1e-4) -> float:
+    """Median image speed (px) of the sampled ray directions per radian the robot turns: the
+    panorama rotates by ``step_rad`` either way about z (central difference, float64)."""
+    d = rays.astype(np.float64)
+    c, s = math.cos(step_rad), math.sin(step_rad)
+    turned = [np.stack([d[:, 0] * c - sgn * d[:, 1] * s, sgn * d[:, 0] * s + d[:, 1] * c,
+                        d[:, 2]], axis=1) for sgn in (1.0, -1.0)]
+    flow = (geometry.project(turned[0]) - geometry.project(turned[1])) / (2 * step_rad)
+    return float(np.median(np.hypot(flow[:, 0], flow[:, 1])))
