@@ -1,8 +1,13 @@
-"""Small helpers shared by the panels: colours, time grids, uPlot series options."""
+"""Small helpers shared by the panels: colours, time grids, uPlot options, units, legends.
+
+Units at the UI boundary: the service keeps exposure in µs and duty as 0..1; operators read
+exposure in ms and duty in %, so every caption, axis and input converts here (gain stays dB).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from html import escape
 
 import cv2
 import numpy as np
@@ -59,8 +64,50 @@ def resample(t_s: Sequence[float], values: Sequence[float], now_s: float,
     return np.interp(grid, t[ok], v[ok])
 
 
+US_PER_MS = 1000.0
+B_EXPLAINED = ("**B** is a frame's brightness: the mean (or median, as chosen in Control) of its "
+               "pixel values, 0–255.")
+PERCENT = 100.0
+
+
 def fmt_exposure(exposure_us: float) -> str:
-    return f"{exposure_us / 1000:.2f} ms" if exposure_us >= 1000 else f"{exposure_us:.0f} µs"
+    """An exposure (µs in the service) as operators read it: always ms."""
+    return f"{exposure_us / US_PER_MS:.2f} ms"
+
+
+def legend_html(entries: Sequence[tuple[str, str, str]], *, dashed: Sequence[str] = ()) -> str:
+    """A plot legend with each series' current value: ``(label, colour, value text)`` each;
+    labels in ``dashed`` get a dashed swatch (uPlot's own legend shows "--" until the pointer
+    hovers the plot, so the panels hide it and show this one)."""
+    items = []
+    for label, stroke, value in entries:
+        border = "dashed" if label in dashed else "solid"
+        items.append(
+            f'<span style="white-space:nowrap;margin-right:0.8em">'
+            f'<span style="display:inline-block;width:0.9em;height:0;vertical-align:middle;'
+            f'border-top:3px {border} {stroke};margin-right:0.3em"></span>'
+            f"{escape(label)} <b>{escape(value)}</b></span>")
+    return ('<div class="lightwell-legend" style="font-size:0.8em;line-height:1.5;'
+            'padding:0 0.5em 0.4em">' + " ".join(items) + "</div>")
+
+
+def y_axis(label: str | None = None, *, scale: str | None = None, side: int = 3,
+           size: int = 52, grid: bool = True) -> dict:
+    """A y axis wide enough for its tick labels (uPlot's default 50 px clips "10,000")."""
+    out: dict = {"size": size, "side": side}
+    if scale:
+        out["scale"] = scale
+    if label:
+        out["label"] = label
+        out["labelSize"] = 18
+    if not grid:
+        out["grid"] = {"show": False}
+    return out
+
+
+X_AXIS: dict = {"label": "t (s)", "labelSize": 18, "size": 40}
+NO_LEGEND: dict = {"show": False}
+PADDING = (12, 20, 0, 0)  # top, right, bottom, left (px): room for the end ticks' labels
 
 
 def decode_rgb(jpeg: bytes) -> np.ndarray | None:

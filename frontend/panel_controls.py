@@ -1,6 +1,11 @@
 """Operator controls. Every change goes through ``Service.set_state`` — the same path as REST —
 and every change from any source (REST, another dashboard) is reflected back by :meth:`show`.
 
+Units at this boundary: the exposure input is in ms and duty in % (the service keeps µs and
+0..1); the manual inputs' bounds are the rig's operating limits (``service.rig.limits``), which
+the service enforces too. A control that does nothing in the current mode is disabled, with a
+one-line reason under it.
+
 viser calls ``on_update`` also when the program assigns ``.value``; those events carry no
 client and are ignored, so showing the state never echoes back as a command.
 """
@@ -15,35 +20,72 @@ import viser
 from backend.control_state import ControlState
 from backend.service import Service
 from controllers import registry
+from frontend._common import PERCENT, US_PER_MS
 
 MANUAL = "manual"
+GAIN_STEP_DB = 0.1
+EXPOSURE_STEP_MS = 0.01
+
+
+def target_reason(mode: str) -> str | None:
+    """Why the target does nothing in ``mode`` (None: it is used)."""
+    if registry.get(mode).seeks_target:
+        return None
+    return f"*Target not used: {mode} does not drive B to a target.*"
+
+
+def manual_reason(mode: str) -> str | None:
+    if mode == MANUAL:
+        return None
+    return "*Used in the manual mode only (Mode → manual).*"
+
+
+VIGNETTE_MODE_REASON = "*Used only with vignette correction on.*"
 
 
 class ControlsPanel:
     def __init__(self, server: viser.ViserServer, service: Service,
                  notify: Callable[[viser.ClientHandle | None, str, str], None]) -> None:
         self.service, self.notify = service, notify
-        gui, st = server.gui, service.state
+        gui, st, lim = server.gui, service.state, service.rig.limits
         self.mode = gui.add_dropdown("Mode", tuple(registry.names()), initial_value=st.mode)
-        self.target = gui.add_slider("Target", min=1, max=254, step=1,
-                                     initial_value=st.target_brightness)
-        self.method = gui.add_dropdown("Brightness", ("mean", "median"),
-                                       initial_value=st.brightness_method)
+        self.target = gui.add_slider("Target B", min=1, max=254, step=1,
+                                     initial_value=st.target_brightness,
+                                     hint="The brightness B (0–255) the cameras are driven to")
+        self.target_reason = gui.add_markdown("", visible=False)
+        self.method = gui.add_dropdown("B measured as", ("mean", "median"),
+                                       initial_value=st.brightness_method,
+                                       hint="How a frame's brightness B is measured: the mean "
+                                            "or the median of its pixel values")
         self.masters = {c: gui.add_checkbox(f"Master {c}", c in st.masters)
                         for c in service.rig.camera_ids}
         self.vignette = gui.add_checkbox("Vignette correction", st.vignette_enabled)
         self.vignette_mode = gui.add_dropdown("Vignette mode", ("exact", "paper"),
                                               initial_value=st.vignette_mode)
-        manual = {**registry.get(MANUAL).Params().model_dump(), **st.mode_params(MANUAL)}
+        self.vignette_reason = gui.add_markdown(VIGNETTE_MODE_REASON, visible=False)
+        manual = self._manual(st)
+        gain_hi = max(lim.gain_max_db, lim.gain_min_db + GAIN_STEP_DB)
         with gui.add_folder("Manual settings"):
-            self.exposure = gui.add_number("Exposure (µs)", float(manual["exposure_us"]),
-                                           min=1.0, max=1e6, step=1.0)
-            self.gain = gui.add_slider("Gain (dB)", min=0.0, max=48.0, step=0.1,
-                                       initial_value=float(manual["gain_db"]))
-            self.duty = gui.add_slider("Duty", min=0.0, max=1.0, step=0.01,
-                                       initial_value=float(manual["duty"]))
+            self.manual_reason = gui.add_markdown("", visible=False)
+            self.exposure = gui.add_number(
+                "Exposure (ms)", manual["exposure_us"] / US_PER_MS,
+                min=lim.exposure_min_us / US_PER_MS, max=lim.exposure_max_us / US_PER_MS,
+                step=EXPOSURE_STEP_MS,
+                hint=f"Exposure time, {lim.exposure_min_us / US_PER_MS:g}–"
+                     f"{lim.exposure_max_us / US_PER_MS:g} ms (this rig's limits)")
+            self.gain = gui.add_slider("Gain (dB)", min=lim.gain_min_db, max=gain_hi,
+                                       step=GAIN_STEP_DB, initial_value=manual["gain_db"],
+                                       hint=f"{lim.gain_min_db:g}–{lim.gain_max_db:g} dB "
+                                            "(this rig's limits)")
+            self.duty = gui.add_slider("Light duty (%)", min=0.0, max=PERCENT, step=1.0,
+                                       initial_value=manual["duty"] * PERCENT)
         self._wire()
         self.show(st)
+
+    @staticmethod
+    def _manual(st: ControlState) -> dict[str, float]:
+        merged = {**registry.get(MANUAL).Params().model_dump(), **st.mode_params(MANUAL)}
+        return {k: float(merged[k]) for k in ("exposure_us", "gain_db", "duty")}
 
     def _wire(self) -> None:
         self._on(self.mode, lambda v: {"mode": v})
@@ -54,17 +96,21 @@ class ControlsPanel:
                                                      if h.value]})
         self._on(self.vignette, lambda v: {"vignette_enabled": bool(v)})
         self._on(self.vignette_mode, lambda v: {"vignette_mode": v})
-        self._on(self.exposure, lambda v: {"mode": MANUAL, "params": {"exposure_us": float(v)}})
-        self._on(self.gain, lambda v: {"mode": MANUAL, "params": {"gain_db": float(v)}})
-        self._on(self.duty, lambda v: {"mode": MANUAL, "params": {"duty": float(v)}})
+        # ms and % here, µs and 0..1 in the service
+        self._on(self.exposure,
+                 lambda v: {"params": {"exposure_us": round(float(v) * US_PER_MS, 1)}}, MANUAL)
+        self._on(self.gain, lambda v: {"params": {"gain_db": float(v)}}, MANUAL)
+        self._on(self.duty, lambda v: {"params": {"duty": round(float(v) / PERCENT, 4)}},
+                 MANUAL)
 
-    def _on(self, handle: Any, make: Callable[[Any], dict[str, Any]]) -> None:
+    def _on(self, handle: Any, make: Callable[[Any], dict[str, Any]],
+            params_for: str | None = None) -> None:
         @handle.on_update
         def _(event: viser.GuiEvent) -> None:
             if event.client is None:  # our own assignment in show(), not an operator
                 return
             try:
-                self.service.set_state(make(event.target.value))
+                self.service.set_state(make(event.target.value), params_for=params_for)
             except ValueError as exc:
                 self.notify(event.client, "Rejected", str(exc))
                 self.show(self.service.state)
@@ -73,15 +119,27 @@ class ControlsPanel:
         """Make every control show ``st`` (called after any change, from any source)."""
         self.mode.value = st.mode
         self.target.value = float(st.target_brightness)
+        self._reason(self.target, self.target_reason, target_reason(st.mode))
         self.method.value = st.brightness_method
         for cam, handle in self.masters.items():
             handle.value = cam in st.masters
         self.vignette.value = st.vignette_enabled
         self.vignette_mode.value = st.vignette_mode
-        self.vignette_mode.disabled = not st.vignette_enabled
-        manual = {**registry.get(MANUAL).Params().model_dump(), **st.mode_params(MANUAL)}
-        self.exposure.value = float(manual["exposure_us"])
-        self.gain.value = float(manual["gain_db"])
-        self.duty.value = float(manual["duty"])
+        self._reason(self.vignette_mode, self.vignette_reason,
+                     None if st.vignette_enabled else VIGNETTE_MODE_REASON)
+        manual = self._manual(st)
+        self.exposure.value = manual["exposure_us"] / US_PER_MS
+        self.gain.value = manual["gain_db"]
+        self.duty.value = manual["duty"] * PERCENT
+        reason = manual_reason(st.mode)
         for handle in (self.exposure, self.gain, self.duty):
-            handle.disabled = st.mode != MANUAL
+            handle.disabled = reason is not None
+        self.manual_reason.content = reason or ""
+        self.manual_reason.visible = reason is not None
+
+    @staticmethod
+    def _reason(handle: Any, note: viser.GuiMarkdownHandle, reason: str | None) -> None:
+        handle.disabled = reason is not None
+        if reason is not None:
+            note.content = reason
+        note.visible = reason is not None

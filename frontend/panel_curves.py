@@ -1,4 +1,6 @@
-"""Live curves (uPlot): brightness per camera with the target; exposure; gain; duty and power.
+"""Live curves (uPlot): brightness B per camera with the target; exposure time (ms); gain (dB);
+light duty (%) and estimated power (W). Each plot's legend (HTML under it) shows every series'
+current value.
 
 Every series is resampled onto one grid of the last minute (uPlot's aligned mode wants one x
 array); bracketing's non-standard frames are left out of the brightness and exposure curves.
@@ -6,42 +8,70 @@ array); bracketing's non-standard frames are left out of the brightness and expo
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import viser
 
 from backend.hub import TelemetryHub
-from frontend._common import TIME_SCALES, colour, line, resample, time_grid, x_series
+from backend.telemetry import CameraSample
+from frontend._common import (
+    NO_LEGEND,
+    PADDING,
+    PERCENT,
+    TIME_SCALES,
+    US_PER_MS,
+    X_AXIS,
+    colour,
+    fmt_exposure,
+    legend_html,
+    line,
+    resample,
+    time_grid,
+    x_series,
+    y_axis,
+)
+
+TARGET_COLOUR = "#000"
+DUTY_COLOUR, POWER_COLOUR = "#e6a700", "#d62728"
+WAITING = legend_html([])
 
 
 class CurvesPanel:
     def __init__(self, server: viser.ViserServer, camera_ids: Sequence[str]) -> None:
         self.camera_ids = list(camera_ids)
         self._shown: tuple | None = None  # (target, newest sample times) last sent
+        gui = server.gui
         grid = time_grid(1.0)
         empty = np.zeros(grid.shape)
         cams = [line(c, colour(i)) for i, c in enumerate(self.camera_ids)]
         n = len(self.camera_ids)
-        self.brightness = server.gui.add_uplot(
+        common = {"scales": TIME_SCALES, "legend": NO_LEGEND, "padding": PADDING}
+        self.brightness = gui.add_uplot(
             (grid, *[empty] * (n + 1)),
-            (x_series(), *cams, line("target", "#000", width=1.0, dash=(6, 4))),
-            title="Brightness", aspect=2.0, scales=TIME_SCALES)
-        self.exposure = server.gui.add_uplot(
-            (grid, *[empty] * n), (x_series(), *cams), title="Exposure (µs)", aspect=2.2,
-            scales=TIME_SCALES)
-        self.gain = server.gui.add_uplot(
+            (x_series(), *cams, line("target", TARGET_COLOUR, width=1.0, dash=(6, 4))),
+            title="Brightness B (0–255)", aspect=2.0,
+            axes=(X_AXIS, y_axis("B", size=48)), **common)
+        self.brightness_legend = gui.add_html(WAITING)
+        self.exposure = gui.add_uplot(
+            (grid, *[empty] * n), (x_series(), *cams), title="Exposure time (ms)", aspect=2.2,
+            axes=(X_AXIS, y_axis("ms", size=48)), **common)
+        self.exposure_legend = gui.add_html(WAITING)
+        self.gain = gui.add_uplot(
             (grid, *[empty] * n), (x_series(), *cams), title="Gain (dB)", aspect=2.2,
-            scales=TIME_SCALES)
-        self.light = server.gui.add_uplot(
+            axes=(X_AXIS, y_axis("dB", size=48)), **common)
+        self.gain_legend = gui.add_html(WAITING)
+        self.light = gui.add_uplot(
             (grid, empty, empty),
-            (x_series(), line("duty", "#e6a700", scale="duty"),
-             line("power (W)", "#d62728", scale="W")),
-            title="Light: duty and estimated power", aspect=2.2,
-            scales={**TIME_SCALES, "duty": {"auto": False, "range": (0.0, 1.0)},
+            (x_series(), line("duty (%)", DUTY_COLOUR, scale="%"),
+             line("power (W)", POWER_COLOUR, scale="W")),
+            title="Light: duty (%) and estimated power (W)", aspect=2.0,
+            scales={**TIME_SCALES, "%": {"auto": False, "range": (0.0, PERCENT)},
                     "W": {"auto": True}},
-            axes=({}, {"scale": "duty", "label": "duty"},
-                  {"scale": "W", "side": 1, "label": "W", "grid": {"show": False}}))
+            axes=(X_AXIS, y_axis("duty (%)", scale="%", size=44),
+                  y_axis("power (W)", scale="W", side=1, size=44, grid=False)),
+            legend=NO_LEGEND, padding=PADDING)
+        self.light_legend = gui.add_html(WAITING)
 
     def update(self, hub: TelemetryHub, target: float) -> None:
         histories = {c: [s for s in hub.snapshot_history(c) if s.standard]
@@ -66,9 +96,30 @@ class CurvesPanel:
             for attr, out in series.items():
                 out.append(resample(t[i:], [getattr(s, attr) for s in h[i:]], now, grid))
         self.brightness.data = (grid, *series["brightness"], np.full(grid.shape, target))
-        self.exposure.data = (grid, *series["exposure_us"])
+        self.exposure.data = (grid, *[v / US_PER_MS for v in series["exposure_us"]])
         self.gain.data = (grid, *series["gain_db"])
         t_light = [s.t_s for s in lights]
         power = [np.nan if s.power_w is None else s.power_w for s in lights]
-        self.light.data = (grid, resample(t_light, [s.duty for s in lights], now, grid),
+        self.light.data = (grid, resample(t_light, [s.duty * PERCENT for s in lights], now, grid),
                            resample(t_light, power, now, grid))
+        self._legends(histories, lights, target)
+
+    def _legends(self, histories: dict, lights: list, target: float) -> None:
+        """Each series' newest value (the sample itself, not the resampled curve)."""
+        newest = [h[-1] if h else None for h in histories.values()]
+
+        def per_camera(show: Callable[[CameraSample], str]) -> list[tuple[str, str, str]]:
+            return [(c, colour(i), "—" if s is None else show(s))
+                    for i, (c, s) in enumerate(zip(self.camera_ids, newest, strict=True))]
+
+        self.brightness_legend.content = legend_html(
+            [*per_camera(lambda s: f"{s.brightness:.1f}"),
+             ("target", TARGET_COLOUR, f"{target:g}")], dashed=("target",))
+        self.exposure_legend.content = legend_html(
+            per_camera(lambda s: fmt_exposure(s.exposure_us)))
+        self.gain_legend.content = legend_html(per_camera(lambda s: f"{s.gain_db:.1f} dB"))
+        last = lights[-1] if lights else None
+        duty = "—" if last is None else f"{last.duty * PERCENT:.0f} %"
+        power = "—" if last is None or last.power_w is None else f"{last.power_w:.1f} W"
+        self.light_legend.content = legend_html([("duty", DUTY_COLOUR, duty),
+                                                 ("power", POWER_COLOUR, power)])
