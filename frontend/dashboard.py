@@ -26,8 +26,10 @@ from viser import _messages as viser_messages
 
 from backend.control_state import ControlState
 from backend.rig_geometry import rig_geometry
-from backend.service import Service
+from backend.service import RUN_SHUTDOWN_EVENT, Service
 from backend.telemetry import Event, Telemetry, Thumbnail
+from controllers import registry
+from controllers.exposure import ExposurePlan
 from frontend.panel_controls import ControlsPanel
 from frontend.panel_curves import CurvesPanel
 from frontend.panel_gp import GpPanel
@@ -38,6 +40,9 @@ from frontend.panel_thumbnails import ThumbnailPanel
 from frontend.viser_guard import guard_viser
 
 NOTIFY_LEVELS = ("warning", "error")
+RUN_EVENTS = ("run-start", "run-stop", "run-aborted", RUN_SHUTDOWN_EVENT)
+LEFT_COLUMN_PX = 400  # Cameras over Curves
+CONTROL_COLUMN_PX = 340
 _COLOURS: dict[str, Any] = {"warning": "yellow", "error": "red", "info": "blue"}
 
 
@@ -84,7 +89,7 @@ class Dashboard:
             server.stop()
             raise
         disable_share_url(server)
-        server.gui.configure_theme(show_share_button=False, control_width="large",
+        server.gui.configure_theme(show_share_button=False, control_width="medium",
                                    dark_mode=False, show_logo=False)
         self.server = server
         self._build(server)
@@ -109,19 +114,28 @@ class Dashboard:
 
     # -- layout ------------------------------------------------------------------------------
     def _build(self, server: viser.ViserServer) -> None:
+        """Cameras above Curves in one column docked left, Control docked right, the 3D view
+        between them. viser scales docked columns down to fit a narrow window, but never below
+        220 px (the panel then scrolls sideways): two columns fit down to 768 px wide, three
+        would not. Under 576 px viser stacks every panel in one bottom sheet, where panels start
+        collapsed (drawn 0×0): each is expanded here."""
         cams = self.service.rig.camera_ids
-        cameras = server.gui.add_panel()
+        cameras = server.gui.add_panel(order=1)
         with cameras.add_tab("Cameras", viser.Icon.CAMERA):
             self.thumbnails = ThumbnailPanel(server, cams)
         cameras.dock_left()
-        cameras.set_width(380)
-        plots = server.gui.add_panel()
+        cameras.set_width(LEFT_COLUMN_PX)
+        plots = server.gui.add_panel(order=2)
         with plots.add_tab("Curves", viser.Icon.CHART_LINE):
             self.curves = CurvesPanel(server, cams)
         with plots.add_tab("GP fit", viser.Icon.CHART_DOTS):
             self.gp = GpPanel(server)
-        plots.dock_left()
-        plots.set_width(460)
+        plots.dock_below(cameras)
+        main = server.gui.main_panel
+        main.dock_right()
+        main.set_width(CONTROL_COLUMN_PX)
+        for panel in (cameras, plots):
+            panel.expand()
         tabs = server.gui.add_tab_group()
         with tabs.add_tab("Control", viser.Icon.ADJUSTMENTS):
             self.controls = ControlsPanel(server, self.service, self.notify)
@@ -130,6 +144,14 @@ class Dashboard:
             self.runs = RunsPanel(server, self.service, self.notify)
         with tabs.add_tab("3D", viser.Icon.CUBE):
             self.scene3d = Scene3dPanel(server, rig_geometry(self.service.rig))
+
+    def exposure_plan(self, state: ControlState) -> ExposurePlan | None:
+        """The plan bracketing splits exposure values with (the rig's limits, its stages)."""
+        try:
+            params = registry.get("bracketing").Params(**state.mode_params("bracketing"))
+            return ExposurePlan(limits=self.service.rig.limits, stages=params.stages)
+        except ValueError:
+            return None
 
     # -- notifications -----------------------------------------------------------------------
     def notify(self, client: viser.ClientHandle | None, title: str, body: str,
@@ -151,7 +173,7 @@ class Dashboard:
             elif isinstance(msg, Event):
                 with self._lock:
                     self._new_events.append(msg)
-                if msg.kind in ("run-start", "run-stop", "run-aborted"):
+                if msg.kind in RUN_EVENTS:
                     self._runs_dirty.set()
 
     def _on_control(self, state: ControlState) -> None:
@@ -191,7 +213,11 @@ class Dashboard:
         if self._runs_dirty.is_set():
             self._runs_dirty.clear()
             self.runs.refresh()
+        self.thumbnails.update_captions(thumbs, online, state.masters)
         self.curves.update(hub, state.target_brightness)
         self.scene3d.update(thumbs, online, state.masters)
-        self.gp.update(hub.diagnostics if state.mode == "bracketing" else None)
+        if state.mode == "bracketing":
+            self.gp.update(hub.diagnostics, self.exposure_plan(state))
+        else:
+            self.gp.update(None)
         self.status.update(list(hub.events))

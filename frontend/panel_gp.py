@@ -1,6 +1,10 @@
 """The GP fit of bracketing mode (seed 001): samples per seed level with their ±2σ, the
 posterior mean ± 2σ, and the chosen exposure — redrawn whenever a new fit arrives.
 
+The fit's x is the exposure *value* e = t·10^(g/20) (seed 001, Section IV-A), not the exposure
+time: the axis says so, in ms like every exposure on the dashboard, and the chosen value is shown
+with the exposure time and gain the rig's exposure plan splits it into (what the cameras show).
+
 uPlot's aligned mode wants one x array, so x is the sorted union of the posterior grid, the
 sample exposures and the chosen exposure (twice, to draw it as a vertical segment). The sample
 and chosen series are NaN where they have no value: canvas skips those points, but uPlot's
@@ -16,8 +20,23 @@ import numpy as np
 import viser
 
 from backend.telemetry import Diagnostics
-from frontend._common import colour, dots, fmt_exposure, line, x_series
+from controllers.exposure import ExposurePlan
+from frontend._common import (
+    NO_LEGEND,
+    PADDING,
+    US_PER_MS,
+    colour,
+    dots,
+    fmt_exposure,
+    legend_html,
+    line,
+    x_series,
+    y_axis,
+)
 from frontend.markup import md_text
+
+X_LABEL = "exposure value e = t·10^(g/20) (ms)"
+MEAN_COLOUR, BAND_COLOUR, CHOSEN_COLOUR = "#1f77b4", "#9ecae1", "#000"
 
 LEVELS_SHOWN = ("S", "L", "H", "M")  # the usual bracket level names; others are appended
 
@@ -27,16 +46,18 @@ def _levels(fit: dict[str, Any]) -> list[str]:
     return sorted(seen, key=lambda lv: (LEVELS_SHOWN.index(lv) if lv in LEVELS_SHOWN else 99, lv))
 
 
-def fit_arrays(fit: dict[str, Any], levels: list[str]) -> tuple[np.ndarray, ...]:
-    """(x, mean, mean+2σ, mean−2σ, y-range helper, chosen, then per level: y, y+2σ, y−2σ)."""
-    grid = np.asarray(fit.get("grid") or [], np.float64)
+def fit_arrays(fit: dict[str, Any], levels: list[str],
+               unit_us: float = US_PER_MS) -> tuple[np.ndarray, ...]:
+    """(x, mean, mean+2σ, mean−2σ, y-range helper, chosen, then per level: y, y+2σ, y−2σ);
+    x (the fit's exposure values, µs) in units of ``unit_us`` (default: ms)."""
+    grid = np.asarray(fit.get("grid") or [], np.float64) / unit_us
     mean = np.asarray(fit.get("mean") or [], np.float64)
     std = np.asarray(fit.get("std") or [], np.float64)
-    xs = np.asarray(fit.get("x") or [], np.float64)
+    xs = np.asarray(fit.get("x") or [], np.float64) / unit_us
     ys = np.asarray(fit.get("y") or [], np.float64)
     sig = np.asarray(fit.get("sigma") or [], np.float64)
     lv = np.asarray(fit.get("level") or [], dtype=object)
-    chosen = float(fit.get("chosen_us") or 0.0)
+    chosen = float(fit.get("chosen_us") or 0.0) / unit_us
     x = np.concatenate([grid, xs, [chosen, chosen]])
     kind = np.concatenate([np.zeros(len(grid)), np.ones(len(xs)), [2, 3]])
     order = np.argsort(x, kind="stable")
@@ -66,11 +87,12 @@ def fit_arrays(fit: dict[str, Any], levels: list[str]) -> tuple[np.ndarray, ...]
 
 
 def fit_series(levels: list[str]) -> tuple[dict, ...]:
-    series: list[dict] = [x_series("exposure (µs)"), line("posterior mean", "#1f77b4", width=2),
-                          line("mean + 2σ", "#9ecae1", width=1),
-                          line("mean − 2σ", "#9ecae1", width=1),
+    series: list[dict] = [x_series("e (ms)"), line("posterior mean", MEAN_COLOUR, width=2),
+                          line("mean + 2σ", BAND_COLOUR, width=1),
+                          line("mean − 2σ", BAND_COLOUR, width=1),
                           {"label": "range", "width": 0, "points": {"show": False}},
-                          {**line("chosen", "#000", width=2, dash=(4, 3)), "auto": False}]
+                          {**line("chosen", CHOSEN_COLOUR, width=2, dash=(4, 3)),
+                           "auto": False}]
     for i, level in enumerate(levels):
         c = colour(i + 1)
         series += [dots(f"level {level}", c, size=6), dots(f"{level} +2σ", c, size=2.5),
@@ -80,22 +102,55 @@ def fit_series(levels: list[str]) -> tuple[dict, ...]:
     return tuple(series)
 
 
+NO_FIT = "*No GP fit: the GP runs in the bracketing mode only (choose it in Control).*"
+
+
+def chosen_markdown(key: str, fit: dict[str, Any], plan: ExposurePlan | None) -> str:
+    """What was chosen, as exposure value and (through the rig's plan) as time and gain."""
+    chosen_us = float(fit.get("chosen_us") or 0.0)
+    n = len(fit.get("x") or [])
+    text = (f"**{md_text(key)}** · {n} training samples · chosen exposure value "
+            f"**e = {fmt_exposure(chosen_us)}** (e = t·10^(g/20))")
+    if plan is not None and chosen_us > 0:
+        split = plan.split(chosen_us)
+        text += (f"; the rig's exposure plan makes it exposure time "
+                 f"**{fmt_exposure(split.exposure_us)}** and gain **{split.gain_db:.1f} dB**")
+    return text
+
+
+def fit_legend(fit: dict[str, Any], levels: list[str]) -> str:
+    mean = fit.get("mean") or []
+    lv = list(fit.get("level") or [])
+    entries = [("posterior mean, peak", MEAN_COLOUR, f"{max(mean):.2f}" if mean else "—"),
+               ("± 2σ", BAND_COLOUR, ""),
+               ("chosen e", CHOSEN_COLOUR, fmt_exposure(float(fit.get("chosen_us") or 0.0)))]
+    entries += [(f"level {level}", colour(i + 1), f"{lv.count(level)} samples")
+                for i, level in enumerate(levels)]
+    return legend_html(entries, dashed=("chosen e",))
+
+
 class GpPanel:
     def __init__(self, server: viser.ViserServer) -> None:
         self.server = server
-        self.folder = server.gui.add_folder("GP fit (bracketing)")
+        gui = server.gui
+        self.folder = gui.add_folder("GP fit (bracketing)")
         with self.folder:
-            self.which = server.gui.add_dropdown("Fit", ("shared",), initial_value="shared")
-            self.info = server.gui.add_markdown("*No GP fit yet — choose the bracketing mode.*")
+            self.which = gui.add_dropdown("Fit", ("shared",), initial_value="shared", order=1)
+            self.info = gui.add_markdown(NO_FIT, order=2)
+            self.legend = gui.add_html("", order=4)
         self.plot: viser.GuiUplotHandle | None = None
         self._levels: list[str] | None = None
         self._last: tuple[float, str] | None = None
 
-    def update(self, diagnostics: Diagnostics | None) -> None:
+    def update(self, diagnostics: Diagnostics | None, plan: ExposurePlan | None = None) -> None:
+        """Show the newest fit; ``plan`` (the rig's exposure plan) splits the chosen value."""
         fits = (diagnostics.data.get("fits") if diagnostics else None) or {}
         if not fits:
             if self.plot is not None:
                 self.plot.visible = False
+            self.info.content = NO_FIT
+            self.legend.content = ""
+            self._last = None
             return
         keys = tuple(sorted(fits, key=lambda k: (k != "shared", k)))
         if tuple(self.which.options) != keys:
@@ -113,13 +168,15 @@ class GpPanel:
                 self.plot.remove()
             with self.folder:
                 self.plot = self.server.gui.add_uplot(
-                    data, fit_series(levels), title="GP fit: metric vs exposure", aspect=1.6,
+                    data, fit_series(levels), title="GP fit: metric vs exposure value e",
+                    aspect=1.6, order=3, legend=NO_LEGEND, padding=PADDING,
                     scales={"x": {"distr": 3, "time": False}},
+                    axes=({"label": X_LABEL, "labelSize": 18, "size": 40},
+                          y_axis("metric (normalised)", size=48)),
                     bands=({"series": (2, 3), "fill": "rgba(31,119,180,0.12)"},))
             self._levels = levels
         else:
             self.plot.data = data
             self.plot.visible = True
-        n = len(fit.get("x") or [])
-        self.info.content = (f"**{md_text(key)}** · {n} training samples · chosen exposure "
-                             f"**{fmt_exposure(float(fit.get('chosen_us') or 0.0))}**")
+        self.info.content = chosen_markdown(key, fit, plan)
+        self.legend.content = fit_legend(fit, levels)

@@ -1,31 +1,87 @@
-"""Runs: start/stop a named run, the recent runs, and a review of one stored run's curves
-(read from the database, not from the live buffers)."""
+"""Runs: start/stop a named run, the recent runs by name and start time (with how each ended),
+and a review of one stored run's curves (read from the database, not from the live buffers).
+
+How a run ended: "completed" is an operator's Stop (or the API's); a run the service closed on
+its way down carries a ``run-shutdown`` event (its status stays "completed"); "aborted" is a run
+found still running at start-up — the service had stopped without closing it (a crash, a kill,
+power lost)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
+from datetime import datetime
 
 import numpy as np
 import viser
+from sqlalchemy import Engine
 
 from backend import storage
-from backend.service import Service
-from frontend._common import TIME_SCALES, colour, line, resample, x_series
+from backend.service import RUN_SHUTDOWN_EVENT, Service
+from frontend._common import (
+    NO_LEGEND,
+    PADDING,
+    PERCENT,
+    TIME_SCALES,
+    colour,
+    legend_html,
+    line,
+    resample,
+    x_series,
+    y_axis,
+)
 from frontend.markup import md_text
 
 RECENT = 10
+DUTY_COLOUR, POWER_COLOUR = "#e6a700", "#d62728"
 REVIEW_LIMIT = 20000
 
 
-def runs_markdown(runs: Sequence[storage.Run]) -> str:
+NO_RUN = "—"
+ENDINGS = {
+    "running": "**running**",
+    "completed": "completed",
+    "shutdown": "**ended by shutdown**",
+    "aborted": "**aborted**: the service stopped without closing it",
+}
+
+
+def local_time(at: datetime | None) -> str:
+    return at.astimezone().strftime("%Y-%m-%d %H:%M:%S") if at is not None else "—"
+
+
+def ending(run: storage.Run, shutdown_ids: Collection[int]) -> str:
+    """How ``run`` ended, as the table shows it."""
+    if run.status == "completed" and run.id in shutdown_ids:
+        return ENDINGS["shutdown"]
+    return ENDINGS.get(run.status, md_text(run.status))
+
+
+def duration(run: storage.Run) -> str:
+    if run.ended_at is None or run.started_at is None:
+        return ""
+    s = (run.ended_at - run.started_at).total_seconds()
+    return f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+
+
+def run_label(run: storage.Run) -> str:
+    """A run in the review list: its name and start time (the id tells equal names apart)."""
+    return f"{run.name} · {local_time(run.started_at)} · #{run.id}"
+
+
+def runs_markdown(runs: Sequence[storage.Run], shutdown_ids: Collection[int] = ()) -> str:
     if not runs:
         return "*no runs recorded yet*"
-    rows = ["| id | name | mode | status | started |", "|---|---|---|---|---|"]
+    rows = ["| run | started | length | mode | ended |", "|---|---|---|---|---|"]
     for r in runs:
-        started = r.started_at.strftime("%m-%d %H:%M:%S") if r.started_at else "—"
-        rows.append(f"| {r.id} | {md_text(r.name)} | {md_text(r.mode)} | {md_text(r.status)} "
-                    f"| {started} |")
+        rows.append(f"| **{md_text(r.name)}** #{r.id} | {local_time(r.started_at)} | "
+                    f"{duration(r)} | {md_text(r.mode)} | {ending(r, shutdown_ids)} |")
     return "\n".join(rows)
+
+
+def shutdown_run_ids(engine: Engine, limit: int) -> set[int]:
+    """Runs the service ended on its way down (their ``run-shutdown`` events)."""
+    rows = storage.events(engine, kind=RUN_SHUTDOWN_EVENT, limit=limit)
+    return {int(r["run_id"]) for r in rows if r.get("run_id") is not None}
 
 
 Arrays = tuple[np.ndarray, ...]
@@ -33,7 +89,8 @@ Arrays = tuple[np.ndarray, ...]
 
 def review_arrays(camera_rows: list[dict], light_rows: list[dict],
                   camera_ids: Sequence[str]) -> tuple[Arrays, Arrays]:
-    """Brightness per camera and duty/power of a stored run, against seconds since its start."""
+    """Brightness per camera and duty (%) and power (W) of a stored run, against seconds since
+    its start."""
     std = [r for r in camera_rows if r.get("standard", True)]
     t0 = min([r["t_s"] for r in std] + [r["t_s"] for r in light_rows] or [0.0])
     x = np.unique(np.round([r["t_s"] - t0 for r in std], 3)) if std else np.zeros(1)
@@ -42,7 +99,7 @@ def review_arrays(camera_rows: list[dict], light_rows: list[dict],
         rows = [r for r in std if r["camera_id"] == cam]
         cams.append(resample([r["t_s"] for r in rows], [r["brightness"] for r in rows], t0, x))
     lt = np.asarray([r["t_s"] - t0 for r in light_rows]) if light_rows else np.zeros(1)
-    duty = np.asarray([r["duty"] for r in light_rows] or [0.0], np.float64)
+    duty = np.asarray([r["duty"] for r in light_rows] or [0.0], np.float64) * PERCENT
     power = resample([r["t_s"] for r in light_rows],
                      [np.nan if r["power_w"] is None else r["power_w"] for r in light_rows],
                      t0, lt)
@@ -54,26 +111,35 @@ class RunsPanel:
                  notify: Callable[[viser.ClientHandle | None, str, str], None]) -> None:
         self.service, self.notify = service, notify
         gui, cams = server.gui, service.rig.camera_ids
+        self._labels: dict[str, int] = {}  # review list entry -> run id
         self.name = gui.add_text("Run name", "run")
         self.start = gui.add_button("Start run", color="green")
         self.stop = gui.add_button("Stop run", color="red")
         self.recent = gui.add_markdown("*no runs recorded yet*")
         with gui.add_folder("Review a stored run"):
-            self.pick = gui.add_dropdown("Run", ("—",), initial_value="—")
+            self.pick = gui.add_dropdown("Run", (NO_RUN,), initial_value=NO_RUN)
             self.load = gui.add_button("Load curves")
             self.review_info = gui.add_markdown("")
             zero = np.zeros(1)
+            x_axis = {"label": "t since start (s)", "labelSize": 18, "size": 40}
             self.review_b = gui.add_uplot(
                 (zero, *[zero] * len(cams)),
                 (x_series("t since start (s)"),
                  *[line(c, colour(i)) for i, c in enumerate(cams)]),
-                title="Stored brightness", aspect=2.0, scales=TIME_SCALES)
+                title="Stored brightness B (0–255)", aspect=2.0, scales=TIME_SCALES,
+                axes=(x_axis, y_axis("B", size=48)), legend=NO_LEGEND, padding=PADDING)
+            self.review_b_legend = gui.add_html("")
             self.review_l = gui.add_uplot(
                 (zero, zero, zero),
-                (x_series("t since start (s)"), line("duty", "#e6a700", scale="duty"),
-                 line("power (W)", "#d62728", scale="W")),
-                title="Stored duty and power", aspect=2.2, scales=TIME_SCALES,
-                axes=({}, {"scale": "duty"}, {"scale": "W", "side": 1, "grid": {"show": False}}))
+                (x_series("t since start (s)"), line("duty (%)", DUTY_COLOUR, scale="%"),
+                 line("power (W)", POWER_COLOUR, scale="W")),
+                title="Stored duty (%) and power (W)", aspect=2.0,
+                scales={**TIME_SCALES, "%": {"auto": False, "range": (0.0, PERCENT)},
+                        "W": {"auto": True}},
+                axes=(x_axis, y_axis("duty (%)", scale="%", size=44),
+                      y_axis("power (W)", scale="W", side=1, size=44, grid=False)),
+                legend=NO_LEGEND, padding=PADDING)
+            self.review_l_legend = gui.add_html("")
         self.start.on_click(self._start)
         self.stop.on_click(self._stop)
         self.load.on_click(self._load)
@@ -94,26 +160,37 @@ class RunsPanel:
 
     def refresh(self) -> None:
         """Re-read the recent runs (on start-up and on run start/stop events)."""
-        runs = storage.list_runs(self.service.engine, limit=RECENT)
-        self.recent.content = runs_markdown(runs)
-        options = tuple(str(r.id) for r in runs) or ("—",)
+        engine = self.service.engine
+        runs = storage.list_runs(engine, limit=RECENT)
+        self.recent.content = runs_markdown(runs, shutdown_run_ids(engine, 10 * RECENT))
+        self._labels = {run_label(r): int(r.id) for r in runs if r.id is not None}
+        options = tuple(self._labels) or (NO_RUN,)
         if tuple(self.pick.options) != options:
             keep = self.pick.value if self.pick.value in options else options[0]
             self.pick.options = options
             self.pick.value = keep
 
     def _load(self, event: viser.GuiEvent) -> None:
-        if not self.pick.value.isdigit():
-            return
-        self.review(int(self.pick.value))
+        run_id = self._labels.get(self.pick.value)
+        if run_id is not None:
+            self.review(run_id)
 
     def review(self, run_id: int) -> None:
         """Show run ``run_id``'s stored curves."""
         engine = self.service.engine
         cam_rows = storage.samples(engine, "camera", run_id=run_id, limit=REVIEW_LIMIT)
         light_rows = storage.samples(engine, "light", run_id=run_id, limit=REVIEW_LIMIT)
-        brightness, light = review_arrays(cam_rows, light_rows, self.service.rig.camera_ids)
+        cams = self.service.rig.camera_ids
+        brightness, light = review_arrays(cam_rows, light_rows, cams)
         self.review_b.data = brightness
         self.review_l.data = light
-        self.review_info.content = (f"run **{run_id}**: {len(cam_rows)} camera samples, "
-                                    f"{len(light_rows)} light samples")
+        run = storage.get_run(engine, run_id)
+        name = f"**{md_text(run.name)}** #{run_id}" if run is not None else f"run #{run_id}"
+        self.review_info.content = (f"{name}: {len(cam_rows)} camera samples, "
+                                    f"{len(light_rows)} light samples; legends: last values")
+        self.review_b_legend.content = legend_html(
+            [(c, colour(i), f"{b[-1]:.1f}" if len(cam_rows) else "—")
+             for i, (c, b) in enumerate(zip(cams, brightness[1:], strict=True))])
+        self.review_l_legend.content = legend_html(
+            [("duty", DUTY_COLOUR, f"{light[1][-1]:.0f} %" if light_rows else "—"),
+             ("power", POWER_COLOUR, f"{light[2][-1]:.1f} W" if light_rows else "—")])
