@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import click
 import typer
@@ -222,6 +223,51 @@ def calibrate(
                                   notes="lightwell calibrate")
     lock.release()
     typer.echo(f"stored {kind} calibration {cal.id} for {camera} (active) in {settings.url()}")
+
+
+@app.command()
+def sweep(
+    matrix: str = typer.Option("smoke", "--matrix", help="evaluation matrix (smoke, default, "
+                               "full or a TOML file)"),
+    address: str = typer.Option(None, "--address", help="an existing Ray cluster (default: "
+                                "RAY_ADDRESS, else a local Ray on this machine's cores)"),
+    workers: int = typer.Option(None, "--workers", min=1, help="local Ray CPUs (default: all)"),
+    out: Path = typer.Option(None, "--out", help="folder for runs.csv and runs.jsonl"),
+    as_json: bool = typer.Option(False, "--json", help="one JSON line per run"),
+) -> None:
+    """Run an evaluation matrix as Ray tasks (the 'sweep' extra), one run per task."""
+    from backend.sweep.command import CommandError, run_sweep
+
+    try:
+        code = run_sweep(matrix, address=address, workers=workers, out=out, as_json=as_json)
+    except CommandError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    raise typer.Exit(code)
+
+
+@app.command()
+def tune(
+    mode: str = typer.Option(..., "--mode", help="the mode whose Params are searched"),
+    matrix: str = typer.Option("smoke", "--matrix", help="evaluation matrix to score on"),
+    trials: int = typer.Option(8, "--trials", min=1, max=10_000),
+    address: str = typer.Option(None, "--address", help="an existing Ray cluster"),
+    workers: int = typer.Option(None, "--workers", min=1, help="local Ray CPUs"),
+    ranges: list[str] = typer.Option([], "--range", help="override a range: name=low:high"),
+    only: list[str] = typer.Option([], "--param", help="search only these fields"),
+    out: Path = typer.Option(Path("tuned-rig.toml"), "--out", help="rig file to write"),
+) -> None:
+    """Tune a mode's parameters with Ray Tune + Optuna (ASHA stops clearly failing trials);
+    the objective is the worst case of the reference-based metrics over the matrix."""
+    from backend.sweep.command import CommandError, run_tune
+
+    try:
+        code = run_tune(mode, matrix, trials, address=address, workers=workers, ranges=ranges,
+                        only=only, out=out)
+    except CommandError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    raise typer.Exit(code)
 
 
 def main() -> None:

@@ -21,3 +21,13 @@ def single_threaded_blas() -> None:
         import scipy.linalg  # noqa: F401
 
         _limits = threadpool_limits(limits=1, user_api="blas")
+
+
+def single_threaded_opencv() -> None:
+    """OpenCV on one thread in this process. Its multi-threaded paths are not bit-for-bit
+    repeatable from run to run (an evaluation's gradient metric differed in the 12th digit
+    between two runs of one spec), and evaluation runs are pure functions of their spec:
+    ``lightwell sweep`` must give exactly the metrics of the sequential run."""
+    import cv2
+
+    cv2.setNumThreads(1)

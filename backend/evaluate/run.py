@@ -133,10 +133,11 @@ def run_scenario(
     ``variant`` is a camera model the controller is not told (None: the scenario's own);
     ``keep_images`` false skips the ORB grid (the ORB counts then read 0).
     """
-    from backend.runtime import single_threaded_blas
+    from backend.runtime import single_threaded_blas, single_threaded_opencv
     from controllers import registry
 
     single_threaded_blas()  # as the worker runs (see backend/runtime.py)
+    single_threaded_opencv()  # bit-for-bit repeatable metrics
     rig = _build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed,
                      scene_file=scene_file, variant=variant, stack_dir=stack_dir)
     sc = getattr(rig, "scenario", None) or get_scenario(scenario)  # as the variant made it
