@@ -9,6 +9,12 @@ Our readings: the seed is downsampled *before* synthesis (the paper downsamples 
 metric; synthesising the small image is the same table lookup on 1/16 of the pixels); metric
 values are divided by the largest seed metric before the GP so that one set of hyperparameters
 (s, l) fits any scene, and Eq. 7's σ² = frac · α² · H(e_seed) is taken on that scale.
+
+With a :class:`~controllers.bracket_clip.ClipRule` (our addition, see
+:mod:`controllers.bracket_clip`): a black seed gives only its own sample, a fit with no
+informative seed escapes past the seeds instead of fitting, and the choice keeps the synthetic
+images' saturated fraction at or below the rule's ``max_saturated`` (below the lowest seed when
+even that one exceeds it). Without a rule every seed is used as the paper does.
 """
 
 from __future__ import annotations
@@ -20,6 +26,15 @@ import cv2
 import numpy as np
 
 from controllers import gpr, metrics
+from controllers.bracket_clip import (
+    ClipRule,
+    SeedKind,
+    clip_fractions,
+    escape_exposure,
+    level_histogram,
+    saturated_after,
+    seed_kind,
+)
 from controllers.crf import ResponseCurve
 from controllers.synthesis import synthesis_luts
 
@@ -29,6 +44,7 @@ class Seed:
     level: str
     image: np.ndarray  # uint8 luma
     exposure_value_us: float
+    real_only: bool = False  # a frame of an earlier bracket: its own sample, no synthesis
 
 
 @dataclass
@@ -44,6 +60,9 @@ class Fit:
     std: list[float] = field(default_factory=list)
     chosen_us: float = 0.0
     metric_scale: float = 1.0
+    saturated: list[float] = field(default_factory=list)  # predicted, per sample
+    seed_kinds: list[str] = field(default_factory=list)  # per seed: informative, white, black
+    rule: str = "gp"  # gp | gp-capped (saturation cap) | below-seeds | escape
 
     def as_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
@@ -85,29 +104,68 @@ def fit_step(
     grid_points: int = 200,
     peak: Literal["argmax", "weighted"] = "argmax",
     downsample_to: int = 128,
+    clip: ClipRule | None = None,
+    cross_correct: bool = False,
 ) -> Fit:
-    """Choose the next standard exposure value from ``seeds`` (seed 001, Eq. 1)."""
+    """Choose the next standard exposure value from ``seeds`` (seed 001, Eq. 1).
+
+    ``clip``: treat clipped seeds as carrying no information (module doc); None: the paper.
+    ``cross_correct``: correct each seed's samples by the real seed they reach
+    (:func:`cross_corrected`); False: the paper.
+    """
     if not seeds:
         raise ValueError("seeds: need at least one seed frame")
-    xs, ys, levels = [], [], []
+    xs, ys, sats, levels, kinds, smalls = [], [], [], [], [], []
     for seed in seeds:
         small = downsample(seed.image, downsample_to)
-        e_syn = synthetic_exposures(seed.exposure_value_us, mu, n_synthetic)
+        smalls.append(small)
+        kind: SeedKind = "informative"
+        if clip is not None:
+            kind = seed_kind(*clip_fractions(small, clip), clip)
+        # a black seed's synthesis would invent the scene it cannot see: its own sample only
+        n = 0 if kind == "black" or seed.real_only else n_synthetic
+        e_syn = synthetic_exposures(seed.exposure_value_us, mu, n) if n else np.array(
+            [seed.exposure_value_us])
         luts = synthesis_luts(curve, seed.exposure_value_us, e_syn)  # Eq. 4, one table each
         values = [metrics.gradient_magnitude(cv2.LUT(small, lut), None) for lut in luts]
+        sats.append(saturated_after(level_histogram(small), luts, clip or ClipRule()))
         xs.append(e_syn)
         ys.append(np.asarray(values))
         levels.extend([seed.level] * len(e_syn))
+        kinds.append(kind)
+    seed_e = [float(x[0]) for x in xs]
+    if cross_correct:
+        ys = cross_corrected(xs, ys, smalls, curve, mu)
     scale = max(float(max(y[0] for y in ys)), 1e-6)
     sig2 = [
-        synthetic_variance(x, x[0], mu, alpha, y[0] / scale) for x, y in zip(xs, ys, strict=True)
+        synthetic_variance(x, x[0], mu, alpha, y[0] / scale) if len(x) > 1 else np.zeros(1)
+        for x, y in zip(xs, ys, strict=True)
     ]
     x = np.concatenate(xs)
     y = np.concatenate(ys) / scale
     s2 = np.concatenate(sig2)
+    sat = np.concatenate(sats)
+    fit = Fit(x=x.tolist(), y=y.tolist(), sigma=np.sqrt(s2).tolist(), level=levels,
+              metric_scale=scale, saturated=sat.tolist(), seed_kinds=list(kinds))
+    if clip is not None and "informative" not in kinds:  # nothing to fit: move past the seeds
+        fit.chosen_us = _clamp(escape_exposure(seed_e, kinds, mu), e_min_us, e_max_us)
+        fit.rule = "escape"
+        return fit
     model = gpr.fit(x, y, s2, gp_params)
     lo = max(e_min_us, float(x.min()))
     hi = min(e_max_us, float(x.max()))
+    if clip is not None and clip.max_saturated is not None:
+        over = sat > clip.max_saturated + 1e-12
+        if over.any():
+            first_over = float(x[over].min())
+            if first_over <= min(seed_e) * (1.0 + 1e-9):
+                # even the lowest seed is too saturated: the next bracket's O at that seed
+                fit.chosen_us = _clamp(min(seed_e) / mu, e_min_us, e_max_us)
+                fit.rule = "below-seeds"
+                return fit
+            ok = x[~over & (x < first_over)]
+            if ok.size and float(ok.max()) < hi:
+                hi, fit.rule = max(float(ok.max()), lo), "gp-capped"
     if hi <= lo:
         hi = lo
     grid = np.geomspace(lo, hi, grid_points) if hi > lo else np.array([lo])
@@ -117,8 +175,50 @@ def fit_step(
         chosen = float(np.exp(np.mean(np.log(grid[top]))))
     else:
         chosen = float(grid[int(np.argmax(mean))])
-    return Fit(
-        x=x.tolist(), y=y.tolist(), sigma=np.sqrt(s2).tolist(), level=levels,
-        grid=grid.tolist(), mean=mean.tolist(), std=np.sqrt(var).tolist(),
-        chosen_us=chosen, metric_scale=scale,
-    )
+    fit.grid, fit.mean, fit.std = grid.tolist(), mean.tolist(), np.sqrt(var).tolist()
+    fit.chosen_us = chosen
+    return fit
+
+
+def cross_corrected(xs: list[np.ndarray], ys: list[np.ndarray], smalls: list[np.ndarray],
+                    curve: ResponseCurve, mu: float) -> list[np.ndarray]:
+    """Each seed's synthetic metrics, corrected by the real frames their range reaches (ours).
+
+    Eq. 4 is only as good as the response curve: a default gamma on another camera, or a
+    calibrated curve whose toe is extrapolated, biases every synthetic sample the same way, and
+    in closed loop the bias walks the exposure bracket after bracket (or swings it between two
+    values). The seeds themselves measure that bias: every other seed at e_j within
+    (e_seed, μ·e_seed] is a real frame. With r_j the ratio of its metric to the seed's synthesis
+    at e_j (bounded to [1/2, 2]), ln r is interpolated linearly in the exposure from 0 at the seed
+    through every (e_j, ln r_j) and held beyond the last — Eq. 7's linear growth of the
+    synthetic error with the exposure distance, exact at every real frame. A seed with no real
+    frame in its range (the top one) is left as it is; so are ratios of (near) flat images,
+    which carry no information.
+    """
+    out = [y.copy() for y in ys]
+    seed_e = np.array([float(x[0]) for x in xs])
+    for i, (x, small) in enumerate(zip(xs, smalls, strict=True)):
+        if len(x) < 2:
+            continue
+        e0 = float(x[0])
+        inside = np.flatnonzero((seed_e > e0 * (1 + 1e-6)) & (seed_e <= mu * e0 * (1 + 1e-9)))
+        if inside.size == 0:
+            continue
+        inside = inside[np.argsort(seed_e[inside])]
+        luts = synthesis_luts(curve, e0, seed_e[inside])  # Eq. 4 to the real frames' exposures
+        floor = 1e-3 * max(float(np.max(ys[i])), 1e-9)
+        knots_e, knots_r = [e0], [0.0]
+        for j, lut in zip(inside, luts, strict=True):
+            synthetic = metrics.gradient_magnitude(cv2.LUT(small, lut), None)
+            real = float(ys[j][0])
+            if min(synthetic, real) < floor:
+                continue
+            knots_e.append(float(seed_e[j]))
+            knots_r.append(float(np.log(min(max(real / synthetic, 0.5), 2.0))))
+        if len(knots_e) > 1:
+            out[i] = ys[i] * np.exp(np.interp(x, knots_e, knots_r))
+    return out
+
+
+def _clamp(value: float, lo: float, hi: float) -> float:
+    return float(min(max(value, lo), hi))

@@ -42,6 +42,7 @@ class _Command:
     index: int
     level: str
     exposure_value_us: float
+    tag: int = 0
 
 
 class LevelTracker:
@@ -53,6 +54,9 @@ class LevelTracker:
     when two of them coincide (an O frame clamped to the exposure cap where the previous S frame
     was). A frame matching no command (the frames exposed before the first command took effect)
     is classified by its ratio to the current standard exposure.
+
+    Each command may carry a ``tag`` (bracketing: which standard exposure it was issued for);
+    after :meth:`identify`, ``last_tag`` is the matched command's tag (None when unmatched).
     """
 
     def __init__(self, history: int = 32, tolerance: float = 0.02) -> None:
@@ -60,9 +64,10 @@ class LevelTracker:
         self._next_index = 0
         self._last_matched = -1
         self.tolerance = tolerance
+        self.last_tag: int | None = None
 
-    def commanded(self, level: str, exposure_value_us: float) -> None:
-        self._commands.append(_Command(self._next_index, level, exposure_value_us))
+    def commanded(self, level: str, exposure_value_us: float, tag: int = 0) -> None:
+        self._commands.append(_Command(self._next_index, level, exposure_value_us, tag))
         self._next_index += 1
 
     def identify(self, exposure_value_us: float, e_std: float, mu: float) -> tuple[str, bool]:
@@ -73,7 +78,9 @@ class LevelTracker:
                 log_e - math.log(c.exposure_value_us)
             ) <= self.tolerance:
                 self._last_matched = c.index
+                self.last_tag = c.tag
                 return c.level, True
+        self.last_tag = None
         nearest = min(
             LEVELS, key=lambda lv: abs(log_e - math.log(level_exposure(lv, e_std, mu)))
         )
