@@ -31,7 +31,8 @@ def _frame_with(cam: Camera, settings: CameraSettings, timeout_s: float, tries: 
         if (abs(frame.exposure_us - settings.exposure_us) <= 0.02 * settings.exposure_us + 1
                 and abs(frame.gain_db - settings.gain_db) <= 0.05):
             return frame
-    raise CameraError(f"{cam}: settings {settings} never took effect")
+    name = getattr(cam, "camera_id", type(cam).__name__)  # never the object's repr (an address)
+    raise CameraError(f"{name}: settings {settings} never took effect")
 
 
 def bracket_values_us(centre_us: float, frames: int, step_stops: float,
