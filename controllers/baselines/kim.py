@@ -33,7 +33,9 @@ optimum's metric differs from a real frame's by more than 20 % on our scenes); a
 ``reseed_period_frames`` if set. The exposure value e of the BO's optimum is applied time first
 (the least gain for that e — the best split, since the synthetic metric sees only e and the
 penalty grows with gain). Frames in transit (settings neither a seed's nor the optimum's)
-are not published either. The light duty is left as it was.
+are not published either. The light duty is left as it was. Synthesis uses the ``response``
+curve when one is given (a calibration, as ``bracketing`` takes it: ResponseCurve JSON), gamma
+2.2 otherwise.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from typing import Annotated
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from controllers.base import Controller
 from controllers.baselines import kim_bo
@@ -83,6 +85,15 @@ class KimParams(BaseModel):
     seed_timeout_frames: int = Field(8, ge=1, le=100)
     seed_usable_levels: tuple[Level, Level] = Field(
         (16.0, 240.0), description="mean levels a seed needs to be synthesised from")
+    response: str | None = Field(None, max_length=200_000,
+                                 description="ResponseCurve JSON (a calibration); None: gamma 2.2")
+
+    @field_validator("response")
+    @classmethod
+    def _response(cls, value: str | None) -> str | None:
+        if value is not None:
+            ResponseCurve.from_json(value)
+        return value
 
 
 class _KimCamera:
@@ -110,7 +121,13 @@ class KimController(Controller):
         super().__init__(config, params)
         self._cams: dict[str, _KimCamera] = {}
         self._duty: float | None = None
-        self._curve = ResponseCurve.gamma(2.2)
+        self._curve = self._make_curve()
+
+    def _make_curve(self) -> ResponseCurve:
+        """The synthesis curve (Eq. 4): the calibrated one when given (as bracketing takes it),
+        gamma 2.2 otherwise; a single-channel view for luma images."""
+        text = self.params.response
+        return (ResponseCurve.from_json(text) if text else ResponseCurve.gamma(2.2)).luma()
 
     def reset(self, settings: Mapping[str, CameraSettings], duty: float) -> None:
         self._cams = {}
@@ -118,6 +135,7 @@ class KimController(Controller):
 
     def set_params(self, params: BaseModel | Mapping[str, object]) -> None:
         super().set_params(params)
+        self._curve = self._make_curve()
         self._cams = {}
 
     # -- pieces ------------------------------------------------------------------------------
