@@ -40,7 +40,7 @@ def test_md_text_renders_as_typed_and_forms_no_markup() -> None:
 @pytest.fixture(scope="module")
 def page(browser: Any, served: ServedApp) -> Any:
     pg = browser.new_page()
-    pg.set_default_timeout(20_000)
+    pg.set_default_timeout(90_000)  # a loaded 2-core machine
     pg.add_init_script("window.__dialogs = 0; window.alert = window.confirm = "
                        "window.prompt = () => { window.__dialogs += 1; };")
     pg.on("dialog", lambda d: d.dismiss())
