@@ -205,18 +205,23 @@ class ConsensusController(Controller):
         return model
 
     # -- budget ------------------------------------------------------------------------------
+    def _light_first(self) -> bool:
+        """Light before gain: the priority says so, or motion blur caps the exposure time
+        (limits.motion_limited, set by the loop): the light then makes up the time lost."""
+        return self.params.priority == "exposure-light-gain" or self.config.limits.motion_limited
+
     def _light_reference_us(self) -> float:
         """e_ref: the exposure budget spent before the light in the priority order."""
         lim = self.config.limits
-        if self.params.priority == "exposure-light-gain":
-            return exposure_value_us(lim.exposure_max_us, lim.gain_min_db)
+        if self._light_first():
+            return exposure_value_us(lim.exposure_cap_us, lim.gain_min_db)
         return lim.max_value_us
 
     def _exposure_cap_us(self, duty: float) -> float:
         lim = self.config.limits
         light_done = not self.config.has_light or duty >= self.params.max_duty - 1e-6
-        if self.params.priority == "exposure-light-gain" and not light_done:
-            return exposure_value_us(lim.exposure_max_us, lim.gain_min_db)
+        if self._light_first() and not light_done:
+            return exposure_value_us(lim.exposure_cap_us, lim.gain_min_db)
         return lim.max_value_us
 
     # -- step --------------------------------------------------------------------------------
