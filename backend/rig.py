@@ -18,6 +18,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from backend.control_state import ControlState
+from backend.loop.motion_watch import MotionSettings
 from controllers.exposure import ExposureLimits
 from hardware import registry
 from hardware.base import Camera, Light
@@ -111,6 +112,7 @@ class RigConfig(BaseModel):
     control: ControlState = Field(default_factory=ControlState)
     sim: SimEntry | None = None
     conduit: ConduitEntry | None = None
+    motion: MotionSettings = Field(default_factory=MotionSettings)
     grab_timeout_s: float = Field(1.0, gt=0, le=30)
 
     @model_validator(mode="after")

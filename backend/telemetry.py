@@ -111,6 +111,7 @@ class LoopStatus(Telemetry):
     shed_level: int = 0  # load shedding: optional work at 2**-level of its rate (loop/shed.py)
     shed: int = 0  # thumbnails and diagnostics not made because of it, since the worker started
     overruns: int = 0  # cycles that ended after their frames' successors were due
+    motion: dict[str, Any] | None = None  # loop/motion_watch.MotionReport, as JSON
 
     @property
     def key(self) -> tuple[str, str]:

@@ -34,6 +34,7 @@ from typing import Any, Protocol
 from backend.control_state import ControlState
 from backend.loop.duty_history import LightStatusHistory
 from backend.loop.flicker_watch import FlickerWatch
+from backend.loop.motion_watch import MotionWatch
 from backend.loop.observe import Observer
 from backend.loop.shed import FramePeriod, Shedder
 from backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
@@ -50,6 +51,7 @@ from backend.telemetry import (
 from controllers import metrics, registry
 from controllers.base import ControlConfig, Controller
 from controllers.exposure import ExposureLimits
+from controllers.motion_blur import Motion
 from controllers.types import CameraSettings, Decision, Observation
 from hardware.base import Camera, HardwareError, Light
 
@@ -110,6 +112,7 @@ class ControlLoop:
         thumbnail_hz: float = 8.0,
         diagnostics_hz: float = 10.0,
         thumbnail_max_side: int = 320,
+        motion: MotionWatch | None = None,
     ) -> None:
         if not cameras:
             raise ValueError("cameras: a loop needs at least one camera")
@@ -118,6 +121,7 @@ class ControlLoop:
         self.clock = clock
         self.limits = limits
         self.flicker = FlickerWatch() if limits.flicker_hz == "auto" else None
+        self.motion = motion  # motion-blur caps (motion_watch.py); None: the configured cap
         self.sink: Sink = sink or (lambda _msg: None)
         self.grab_timeout_s = grab_timeout_s
         self.progress = progress or (lambda: None)
@@ -153,12 +157,26 @@ class ControlLoop:
 
     # -- control state -----------------------------------------------------------------------
     def _config(self, state: ControlState) -> ControlConfig:
+        limits = self.flicker.limits(self.limits) if self.flicker else self.limits
+        if self.motion is not None:
+            limits = self.motion.limits(limits, self.clock.now_s())
         return ControlConfig(
             cameras=list(self.cameras), masters=state.masters,
             target_brightness=state.target_brightness, brightness_method=state.brightness_method,
-            limits=self.flicker.limits(self.limits) if self.flicker else self.limits,
-            has_light=self.light is not None,
+            limits=limits, has_light=self.light is not None,
         )
+
+    def set_motion(self, motion: Motion) -> None:
+        """The robot's motion, from mission software: exposure caps for motion blur follow."""
+        if self.motion is None:
+            raise ValueError("motion: this loop has no camera geometry for motion-blur caps")
+        self.motion.give(motion, self.clock.now_s())
+        self._update_motion_cap()
+
+    def _update_motion_cap(self) -> None:
+        assert self.motion is not None
+        if self.motion.changed(self.limits, self.clock.now_s()):
+            self.controller.set_config(self._config(self.state))
 
     def _make_controller(self, state: ControlState) -> Controller:
         self.observer.set_vignette(state.vignette_enabled, state.vignette_mode)
@@ -319,6 +337,8 @@ class ControlLoop:
                        f"exposure times snap to multiples of {1e3 / (2 * hz):g} ms", mains_hz=hz)
         raws = {c: r for c, (_, r) in observed.items()}
         self.missed_cycles += missed
+        if self.motion is not None:  # caps for the frames the settings below will expose
+            self._update_motion_cap()
 
         decision: Decision | None = None
         try:
@@ -336,6 +356,9 @@ class ControlLoop:
             if decision.duty is not None and self.light is not None and self.light_fault is None:
                 self.duty = decision.duty
             self._apply_outputs()
+        if self.motion is not None:  # optical flow between standard frames, for later caps
+            self.motion.observe(observations, {c: f.raw.shape for c, f in frames.items()},
+                                decision.publish if decision is not None else {})
 
         record = CycleRecord(now_s, observations, decision, duty_in_force,
                              light_status.power_w if light_status else None, 0.0)
@@ -352,7 +375,9 @@ class ControlLoop:
             converged=self._converged(record),
             light_fault=self.light_fault,
             control=self.state.model_dump(), shed_level=self.shedder.level,
-            shed=self.shedder.shed, overruns=self.shedder.overruns))
+            shed=self.shedder.shed, overruns=self.shedder.overruns,
+            motion=(self.motion.report(now_s, self.limits).model_dump(mode="json")
+                    if self.motion is not None else None)))
         return record
 
     def _converged(self, record: CycleRecord) -> dict[str, bool]:

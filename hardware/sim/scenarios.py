@@ -13,6 +13,10 @@
   whose heads (45° half angle) light the walls the three other cameras see: the LED hardly
   reaches cam0's view (mean ≈ 47 at full duty with every cap spent, short of T = 64), so no
   duty lets it reach T; the least duty for the three others is ≈ 0.35.
+- ``conduit-speed`` — the dark conduit with a brighter LED bar (9000 cd) and the robot speeding
+  up from 0.5 to 2 m/s at 3 s (over 1 s) and slowing to 1 m/s at 9 s: with the robot's motion
+  known, motion blur caps the exposure time below 6000 µs (see controllers/motion_blur.py; at
+  the evaluation's 400 px the image moves ≈ 28 px/s per m/s).
 - ``well-lit`` — the same conduit under 400 lx: the LED is not needed.
 - ``mixed-directions`` — the dark conduit with a bright opening 15 m ahead that the forward camera
   (cam0) looks at, robot 1 m left of the axis (left and right walls at different distances).
@@ -40,7 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hardware.sim.camera import SimCameraConfig
 from hardware.sim.clock import SimClock
-from hardware.sim.events import Event, LightSwitch, Pan
+from hardware.sim.events import Event, LightSwitch, Pan, SpeedChange
 from hardware.sim.flicker import Flicker
 from hardware.sim.led import LedBar, default_heads
 from hardware.sim.led_timing import LedTiming
@@ -155,6 +159,20 @@ SCENARIOS: dict[str, Scenario] = {
             led_half_angle_deg=45.0,
             exposure_us=6000.0,
             gain_db=17.0,
+        ),
+        Scenario(
+            name="conduit-speed",
+            description="dark 10 m conduit, robot speeding up 0.5 -> 2 m/s at 3 s and slowing "
+                        "to 1 m/s at 9 s: motion blur caps the exposure",
+            seconds=14.0,
+            scene_kind="conduit",
+            scene_params={"diameter_m": 10.0, "ambient_lx": 0.05, "speed_mps": 0.5},
+            events=[SpeedChange(at_s=3.0, speed_mps=2.0, ramp_s=1.0),
+                    SpeedChange(at_s=9.0, speed_mps=1.0, ramp_s=1.0)],
+            camera_yaws_deg=[45.0, 135.0, 225.0, 315.0],
+            exposure_us=6000.0,
+            gain_db=17.0,
+            led_intensity_cd=9000.0,
         ),
         Scenario(
             name="well-lit",
