@@ -17,6 +17,7 @@ from typing import Any
 from backend import storage
 from backend.control_state import ControlState, updated_state
 from backend.hub import TelemetryHub
+from backend.loop.motion_watch import MotionReport
 from backend.rig import RigConfig
 from backend.settings import Settings
 from backend.state_file import load_state, save_state
@@ -31,6 +32,7 @@ from backend.telemetry import (
     Telemetry,
 )
 from backend.worker.supervisor import Supervisor
+from controllers.motion_blur import Motion
 
 log = logging.getLogger("lightwell")
 
@@ -83,6 +85,7 @@ class Service:
         self.storage_error: str | None = None
         self.rejected_commands = 0  # commands the worker refused (command-rejected events)
         self.control_rejected: str | None = None  # why the worker does not run self.state
+        self.motion_given: Motion | None = None  # the last motion PUT (mission software)
         self.hub = TelemetryHub()
         restored, refused = load_state(settings.data_dir, rig.control, rig.camera_ids,
                                        rig.limits)
@@ -131,6 +134,22 @@ class Service:
         shown = ", ".join(f"{k}={v!r}" for k, v in sorted(update.items()))
         self._record_event("info", "control", f"control changed: {shown}", update=dict(update))
         return new
+
+    # -- motion ------------------------------------------------------------------------------
+    def set_motion(self, motion: Motion) -> None:
+        """The robot's motion from mission software, for the worker's motion-blur caps (not
+        stored, not replayed to a restarted worker: a motion is only current while it is
+        renewed, the loop falls back to optical flow when it is not)."""
+        self.motion_given = motion
+        self.supervisor.send("motion", motion.model_dump(mode="json"))
+
+    def motion_report(self) -> MotionReport:
+        """The worker's latest motion report (given vs estimated image speeds, the caps in
+        force), or what the service knows before the worker has reported."""
+        st = self.hub.status
+        if st is not None and st.motion is not None:
+            return MotionReport.model_validate(st.motion)
+        return MotionReport(given=self.motion_given, max_blur_px=self.rig.limits.max_blur_px)
 
     def _persist_state(self, state: ControlState) -> None:
         try:

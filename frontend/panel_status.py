@@ -10,6 +10,7 @@ import viser
 from backend.service import Service
 from backend.telemetry import Event, LoopStatus
 from frontend.markup import md_text
+from frontend.motion_text import motion_markdown
 
 EVENTS_SHOWN = 12
 _ICON = {"info": "", "warning": "**WARNING**", "error": "**ERROR**"}
@@ -35,6 +36,7 @@ def status_markdown(service: Service, status: LoopStatus | None) -> str:
         f"**Mode** {md_text(service.state.mode)} · **cycle** {status.cycle if status else 0}"
         + (f" · {status.cycle_ms:.1f} ms · missed {status.missed_cycles}" if status else ""),
         f"**Light** {'**FAULT** ' + md_text(fault) if fault else 'ok'}",
+        motion_markdown(status.motion if status else None),
         f"**Run** {service.run_id if service.run_id is not None else '—'}",
         "", *rows,
     ]

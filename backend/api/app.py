@@ -19,6 +19,7 @@ from backend.api import (
     routes_calibrations,
     routes_cameras,
     routes_control,
+    routes_motion,
     routes_runs,
     routes_status,
     ws,
@@ -52,7 +53,8 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
     app.state.service = service
     app.state.telemetry_encoder = ws.Encoder(service.hub)  # shared by every WebSocket client
     app.include_router(routes_status.router, prefix=PREFIX)
-    for module in (routes_control, routes_cameras, routes_runs, routes_calibrations):
+    for module in (routes_control, routes_cameras, routes_runs, routes_calibrations,
+                   routes_motion):
         app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep],
                            responses=AUTH_RESPONSES)
     app.include_router(ws.router)

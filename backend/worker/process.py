@@ -1,10 +1,10 @@
 """The worker process: owns the hardware and runs the control loop in real time.
 
 Started by the supervisor with multiprocessing's ``spawn`` context. Commands arrive on a queue
-(control state changes, stop); telemetry leaves through :class:`Outbox`; ``heartbeat`` (a shared
-double) holds the monotonic time of the last finished cycle. On start the light goes to the
-rig's safe duty and the controller starts from the settings it is handed (the last ones known to
-the supervisor), so a restart after a crash resumes where the loop was.
+(control state changes, the robot's motion, stop); telemetry leaves through :class:`Outbox`;
+``heartbeat`` (a shared double) holds the monotonic time of the last finished cycle. On start
+the light goes to the rig's safe duty and the controller starts from the settings it is handed
+(the last ones known to the supervisor), so a restart after a crash resumes where the loop was.
 
 A bad command (a corrupt calibration, an unknown camera) is reported as a ``command-rejected``
 event and ignored: it must not crash the worker, or a sticky command would crash every restart.
@@ -29,9 +29,11 @@ from typing import Any
 
 from backend.control_state import ControlState, start_state
 from backend.loop.engine import ControlLoop
+from backend.loop.motion_rig import motion_watch_for
 from backend.rig import RigConfig, open_rig
 from backend.telemetry import Event
 from backend.worker.channel import Outbox
+from controllers.motion_blur import Motion
 from controllers.types import CameraSettings
 from controllers.vignette import VignetteModel
 from hardware.sim.camera import SimCamera
@@ -46,6 +48,8 @@ def _handle(kind: str, payload: str, loop: ControlLoop, hardware: Any, outbox: O
     try:
         if kind == "state":
             loop.apply_state(ControlState.model_validate_json(payload))
+        elif kind == "motion":  # the robot's motion, from mission software (PUT /motion)
+            loop.set_motion(Motion.model_validate(request))
         elif kind == "calibrate":
             outbox.put(loop.calibrate(request["camera_id"], request["kind"]))
         elif kind == "vignette-model":
@@ -115,7 +119,8 @@ def worker_main(
 
     loop = ControlLoop(hardware.cameras, hardware.light, hardware.clock, state, rig.limits,
                        outbox.put, initial_settings=initial, initial_duty=safe_duty,
-                       grab_timeout_s=rig.grab_timeout_s, progress=beat)
+                       grab_timeout_s=rig.grab_timeout_s, progress=beat,
+                       motion=motion_watch_for(rig))
     loop.event("info", "worker-start", f"worker started (pid in heartbeat); light at safe duty "
                f"{safe_duty}", safe_duty=safe_duty)
     loop.event("info" if priority.ok else "warning", "worker-priority", priority.describe(),

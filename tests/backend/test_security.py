@@ -33,6 +33,7 @@ CONTROL = [  # every endpoint that changes something
     ("PUT", "/api/v1/control", {"target_brightness": 80}),
     ("PUT", "/api/v1/control/manual", {"exposure_us": 2000, "gain_db": 0, "duty": 0.1}),
     ("PUT", "/api/v1/light", {"duty": 0.2}),
+    ("PUT", "/api/v1/motion", {"speed_mps": 1.0}),
     ("POST", "/api/v1/runs", {"name": "r"}),
     ("POST", "/api/v1/runs/current/stop", None),
     ("POST", "/api/v1/calibrations/capture", {"camera_id": "cam0", "kind": "response"}),
