@@ -237,11 +237,12 @@ def apply_reference(raw: np.ndarray, gains: np.ndarray) -> np.ndarray:
 class VignetteCorrector:
     """Applies F (Eq. 4) to raw RGGB frames of one ``shape``; the gain map is built once.
 
-    ``apply`` is the fast path: ``cv2.multiply`` of the uint8/uint16 mosaic by a float32 copy of
-    the gain map (rounded, saturating), split into ``threads`` horizontal bands run on a shared
-    thread pool (the multiply is memory-bound; two bands take ~1.4 ms instead of ~2.4 ms for
-    3208×2200 uint8 on a 2-core machine). ``apply_reference`` is the float64 reference on the
-    same map.
+    ``apply`` is the fast path: ``cv2.multiply`` of the mosaic by a copy of the gain map — uint16
+    fixed point for uint8 frames, float32 for uint16 ones — (rounded, saturating), split into
+    ``threads`` horizontal bands run on a shared thread pool (the multiply is memory-bound; the
+    uint16 map moves 2 bytes a pixel instead of 4, 6.1 → 3.8 ms of CPU for 3208×2200 uint8 on
+    one thread of this machine; two bands take ~1.4 ms instead of ~2.4 ms). ``apply_reference``
+    is the float64 reference on the same map.
     """
 
     def __init__(self, model: VignetteModel, shape: tuple[int, int], mode: Mode = "exact",
@@ -255,6 +256,11 @@ class VignetteCorrector:
         self.gain_map = gain_map(model, self.shape, mode, min_falloff)
         self.gain_map.setflags(write=False)
         self._gain_f32 = self.gain_map.astype(np.float32)
+        # uint8 frames: the gains as uint16 fixed point with as many fraction bits as the
+        # largest gain leaves (≥ 8 for gains up to 255), half the memory traffic of float32
+        self._gain_bits = int(min(14, np.floor(np.log2(65535.0 / float(self.gain_map.max())))))
+        self._gain_u16 = (np.round(self.gain_map * 2.0 ** self._gain_bits).astype(np.uint16)
+                          if self._gain_bits >= 8 else None)
         height = self.shape[0]
         edges = [round(k * height / threads) for k in range(threads + 1)]
         self._bands = [slice(a, b) for a, b in itertools.pairwise(edges) if b > a]
@@ -275,11 +281,16 @@ class VignetteCorrector:
             raise ValueError(f"out must be C-contiguous with shape {raw.shape} and dtype "
                              f"{raw.dtype}, got {out.shape} {out.dtype}")
         depth = cv2.CV_8U if raw.dtype == np.uint8 else cv2.CV_16U
-        gains = self._gain_f32
+        gains, scale = self._gain_f32, 1.0
+        if raw.dtype == np.uint8 and self._gain_u16 is not None:
+            # x·g·2^-bits: x·g < 2^24 is exact in float32 and the scale a power of two, so this
+            # rounds the same product as the float32 map up to the gains' 2^-(bits+1) rounding
+            # (< 0.13 level at 255 with bits ≥ 10; ≤ 1 level in all)
+            gains, scale = self._gain_u16, 2.0 ** -self._gain_bits
         if len(self._bands) == 1:
-            cv2.multiply(raw, gains, dst=out, dtype=depth)
+            cv2.multiply(raw, gains, dst=out, scale=scale, dtype=depth)
             return out
-        futures = [_shared_pool().submit(cv2.multiply, raw[band], gains[band], out[band], 1.0,
+        futures = [_shared_pool().submit(cv2.multiply, raw[band], gains[band], out[band], scale,
                                          depth) for band in self._bands]
         for future in futures:
             future.result()

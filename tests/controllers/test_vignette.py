@@ -152,6 +152,18 @@ def test_fast_path_matches_reference_within_one_level(mode: str, dtype: type) ->
     np.testing.assert_array_equal(out, fast)
 
 
+@pytest.mark.parametrize("min_falloff", [0.05, 0.001])
+def test_strong_vignetting_fast_path_matches_reference(min_falloff: float) -> None:
+    """Gains up to 20 (uint8 frames: an 11-bit fixed-point map) and up to 1000 (too large for
+    fixed point: the float32 map): within one level of the float64 reference either way."""
+    model = VignetteModel.from_points([0.0, 3.0, 6.0], [1.0, 0.2, 0.0005], degree=2)
+    corrector = VignetteCorrector(model, SHAPE, "exact", min_falloff=min_falloff)
+    assert corrector.gain_map.max() == pytest.approx(1 / min_falloff)
+    raw = np.random.default_rng(5).integers(0, 256, SHAPE, dtype=np.uint8)
+    diff = corrector.apply(raw).astype(np.int64) - corrector.apply_reference(raw)
+    assert int(np.abs(diff).max()) <= 1
+
+
 def test_banded_and_single_thread_paths_agree() -> None:
     model = VignetteModel.default()
     raw = np.random.default_rng(2).integers(0, 256, (10, 12), dtype=np.uint8)
