@@ -152,11 +152,12 @@ class KimController(Controller):
         return [plan.split(v) for v in values]
 
     def candidates(self) -> tuple[np.ndarray, np.ndarray]:
-        """The 2-D grid: exposure times (geometric, µs) × gains (dB), flattened."""
+        """The 2-D grid: exposure times (geometric, µs, up to the cap in force: the motion
+        cap when motion blur limits them) × gains (dB), flattened."""
         lim, prm = self.config.limits, self.params
-        n_t = max(2, round(math.log2(lim.exposure_max_us / lim.exposure_min_us)
+        n_t = max(2, round(math.log2(lim.exposure_cap_us / lim.exposure_min_us)
                            / prm.exposure_step_stops) + 1)
-        times = np.geomspace(lim.exposure_min_us, lim.exposure_max_us, n_t)
+        times = np.geomspace(lim.exposure_min_us, lim.exposure_cap_us, n_t)
         n_g = max(1, round((lim.gain_max_db - lim.gain_min_db) / prm.gain_step_db) + 1)
         gains = np.linspace(lim.gain_min_db, lim.gain_max_db, n_g)
         t, g = np.meshgrid(times, gains, indexing="ij")
