@@ -69,14 +69,11 @@ def test_light_switch_pid_consensus_settles_on_its_reference():
     assert m.exposure_error_stops_p95 < 1 / 3
 
 
-@pytest.mark.xfail(strict=True, reason="bracketing does not yet hold its gradient-optimal "
-                   "exposure after every light switch (measured by issue 13's references: "
-                   "first stuck at 255 when the light came back on; now short of the optimum "
-                   "in the dark segments); strict, so meeting the target fails this marker")
 def test_light_switch_bracketing_settles_within_the_papers_time():
     # Before issue 13 this passed while bracketing was stuck white: its "settled value" was
     # the median of its own frames. Now the standard frames must stay within 1/3 stop of the
-    # gradient-optimal exposure with <= 5 % of pixels clipped.
+    # gradient-optimal exposure with <= 5 % of pixels clipped (it failed until bracketing was
+    # fixed in 07259e7).
     m = summarize(run_scenario("light-switch", "bracketing", cameras=1, resolution=RES))
     assert m.output_hz < 20  # only standard frames are published
     assert all(s.settled for s in m.segments), [s.settle_ms for s in m.segments]
