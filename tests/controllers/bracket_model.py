@@ -1,0 +1,67 @@
+"""The bracketing tests' camera model with a choice of response, and a user's calibration of it.
+
+The scene is :func:`tests.controllers.test_bracketing.scene` (log-normal blobs and sharp edges,
+relative irradiance); a frame is I = 255 · F(clip(E · e · scale, 0, 1)), rounded, with F one of
+
+- ``linear``: F(x) = x;
+- ``gamma-2.2``: F(x) = x^(1/2.2) (the controllers' default curve, so no calibration is needed);
+- ``measured``: the Memorial Church stack's response (a real film-and-scanner camera, recovered by
+  the project's own calibration and shipped for the simulator, ``hardware/sim/measured.py``): a
+  narrow curve, whose toe reads 0 below 2^-10.5 of full scale.
+
+``scale`` is the light: 1e-3 is the tests' 500 lx, 1e-3 / 167 their 3 lx. The controllers are
+never told F: :func:`calibrated` recovers it from a bracketed stack of another scene with
+``ResponseCurve.calibrate``, as a user's calibration would (its toe and shoulder extrapolated).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import Literal
+
+import numpy as np
+
+from controllers import metrics
+from controllers.crf import ResponseCurve
+from hardware.sim.measured import memorial_table
+from tests.controllers.test_bracketing import scene
+
+Response = Literal["linear", "gamma-2.2", "measured"]
+BRIGHT = 1e-3
+DARK = 1e-3 / 167
+
+
+def encode(fraction: np.ndarray, response: Response) -> np.ndarray:
+    v = np.clip(fraction, 0.0, 1.0)
+    if response == "linear":
+        y = v
+    elif response == "gamma-2.2":
+        y = v ** (1 / 2.2)
+    elif response == "measured":
+        rel = memorial_table()  # relative exposure of each level, 1 at 255
+        with np.errstate(divide="ignore"):
+            y = np.interp(np.log(v), np.log(rel), np.arange(256.0), left=0.0) / 255.0
+    else:
+        raise ValueError(f"unknown response {response!r}")
+    return np.rint(255.0 * y).astype(np.uint8)
+
+
+def render(irradiance: np.ndarray, e_us: float, scale: float, response: Response) -> np.ndarray:
+    return encode(irradiance * e_us * scale, response)
+
+
+def true_optimum(irradiance: np.ndarray, scale: float, response: Response) -> float:
+    """Brute force: the exposure maximising Eq. 5 on 800 renders from 10 µs to 1 s."""
+    grid = np.geomspace(10, 1e6, 800)
+    values = [metrics.gradient_magnitude(render(irradiance, e, scale, response), 128)
+              for e in grid]
+    return float(grid[int(np.argmax(values))])
+
+
+@cache
+def calibrated(response: Response) -> ResponseCurve:
+    """A user's calibration: Debevec & Malik on 14 frames one stop apart of another scene."""
+    irradiance = scene(9)
+    exposures_us = [2.0**k for k in range(14)]
+    stack = [render(irradiance, e, BRIGHT / 64, response) for e in exposures_us]
+    return ResponseCurve.calibrate(stack, [e * 1e-6 for e in exposures_us], samples=200, seed=0)
