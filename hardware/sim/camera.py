@@ -218,10 +218,10 @@ class SimCamera(Camera):
         return self._output(self.render_dn(index, settings, clip=False, light=light))
 
     def _output(self, q: np.ndarray) -> np.ndarray:
-        """12-bit values (unclipped, up to 65535) through the response: a new array."""
-        out = np.empty(self.shape, self._lut16.dtype)
-        np.take(self._lut16, q, out=out)
-        return out
+        """12-bit values (unclipped, up to 65535) through the response: a new array (indexing
+        gathers a third faster than ``np.take(..., out=)``, whose bounds checks cost more than
+        the allocation they save)."""
+        return self._lut16[q]
 
     def noiseless_raw(self, index: int, settings: CameraSettings) -> np.ndarray:
         """Frame ``index`` exposed with ``settings``, through the whole chain (response, black
