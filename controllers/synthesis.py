@@ -66,13 +66,14 @@ def synthesis_luts(curve: ResponseCurve, e0: float, targets: Sequence[float]) ->
     return luts[:, :, 0] if curve.n_channels == 1 else luts
 
 
-def apply_lut(image: np.ndarray, lut: np.ndarray) -> np.ndarray:
-    """Apply one table from :func:`synthesis_luts` to a uint8 image with ``cv2.LUT``."""
+def apply_lut(image: np.ndarray, lut: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Apply one table from :func:`synthesis_luts` to a uint8 image with ``cv2.LUT`` (into
+    ``out``, a C-contiguous uint8 array of the image's shape, when given)."""
     if lut.ndim == 1:
-        return cv2.LUT(image, lut)
+        return cv2.LUT(image, lut, dst=out)
     if image.ndim == 2:
         raise ValueError("a multi-channel table needs a multi-channel image")
-    return cv2.LUT(image, np.ascontiguousarray(lut.reshape(N_LEVELS, 1, lut.shape[-1])))
+    return cv2.LUT(image, np.ascontiguousarray(lut.reshape(N_LEVELS, 1, lut.shape[-1])), dst=out)
 
 
 def synthesize(image: np.ndarray, curve: ResponseCurve, e0: float,
@@ -85,7 +86,7 @@ def synthesize(image: np.ndarray, curve: ResponseCurve, e0: float,
     luts = synthesis_luts(curve, e0, targets)
     out = np.empty((len(luts), *image.shape), dtype=np.uint8)
     for k, lut in enumerate(luts):
-        out[k] = apply_lut(image, lut)
+        apply_lut(image, lut, out=out[k])  # straight into the result: no copy per target
     return out
 
 
