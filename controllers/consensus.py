@@ -112,8 +112,8 @@ class ConsensusParams(BaseModel):
     )
     authority_margin: float = Field(
         0.05, ge=0, le=0.5, description="a master is left out when it would reach less than "
-        "(1 - margin)·T at max_duty (any fit of its light model), and taken back when its best "
-        "fit reaches T",
+        "(1 - margin)·T at max_duty under every fit of its light model, and taken back when it "
+        "would reach T under every one",
     )
     light_feedforward: bool = Field(
         True, description="feed each duty change into every camera's exposure by the change of "
@@ -129,10 +129,10 @@ class ConsensusParams(BaseModel):
     )
     probe_step_stops: float = Field(
         0.25, gt=0, le=2, description="largest rise of (duty + light_floor_duty), in stops, while "
-        "a camera near T has not yet shown how the LED moves it",
+        "a camera has not yet shown how the LED moves it",
     )
     light_model_window_s: float = Field(
-        4.0, gt=0.5, le=60, description="frames each camera's light model is fitted on")
+        6.0, gt=0.5, le=60, description="frames each camera's light model is fitted on")
 
 
 @register
@@ -306,8 +306,9 @@ class ConsensusController(Controller):
 
     # -- timing (align_light) -----------------------------------------------------------------
     def _exposure_lag(self) -> int:
-        lags = [e.lag for e in self._exposure_lags.values()]
-        return int(np.median(lags)) if lags else EXPOSURE_LAG_PRIOR
+        # cameras whose exposure never moved (at a cap) have only the prior to say
+        lags = [e.lag for e in self._exposure_lags.values() if e.measured]
+        return round(float(np.median(lags))) if lags else EXPOSURE_LAG_PRIOR
 
     def _schedule_light(self, decided: float, light_lag: int) -> tuple[float, float]:
         """(duty to send now, duty that will light the frames the exposures sent now reach).
@@ -352,9 +353,11 @@ class ConsensusController(Controller):
             return max((m.ratio_spread_stops(st.duty, duty) for m, st in cams), default=0.0)
 
         start = float(np.median([st.duty for st in stats.values()]))
-        # a camera near T whose frames have not yet shown the LED's effect: probe with a small
-        # step of (duty + floor), so its first light cannot double it before it is modelled
-        probing = any(CAUTIOUS_FROM * target <= st.x <= 245.0 for c, st in stats.items()
+        # a camera whose frames have not yet shown the LED's effect (and are not clipped, where
+        # nothing could be seen): probe with small steps of (duty + floor), so that its first
+        # light, of unknown strength, cannot throw it far past T before it is modelled
+        probing = any(LightModel.clip_low <= st.x <= LightModel.clip_high
+                      for c, st in stats.items()
                       if c not in self._models or self._models[c].undetermined)
         if probing and decided > start:
             floor = prm.light_floor_duty
@@ -426,10 +429,11 @@ class ConsensusController(Controller):
             # brightness at e_ref; a camera cannot see beyond 255, nor can the estimate
             x_hat = min(st.x * (e_ref / st.e_us) ** (1.0 / prm.response_gamma), 255.0)
             u = self._light_pid_update(c, x_hat, st.duty, now_s)
-            levels[c] = st.duty + u  # Algorithm 1, line 14: L_j = L_p + u_l(t)
+            levels[c] = self._within_need(c, st, st.duty + u, e_ref)  # Algorithm 1, line 14:
+            # L_j = L_p + u_l(t), no further than the master's own light model says it needs
             qualities[c] = st.quality
             comp = self._light_pids[c].components
-            light_diag[c] = {"x_hat": x_hat, "level": st.duty + u, "p": comp.p, "i": comp.i,
+            light_diag[c] = {"x_hat": x_hat, "level": levels[c], "p": comp.p, "i": comp.i,
                              "d": comp.d, **self._authority(c, st, e_ref)}
         # masters the LED can bring to T; all of them when it can bring none (all want more)
         lit = [c for c in masters if c not in self._out_of_reach] or list(masters)
@@ -446,11 +450,30 @@ class ConsensusController(Controller):
                          "out_of_reach": sorted(self._out_of_reach)}
         return duty
 
+    def _within_need(self, cam_id: str, st: _Stats, level: float, e_ref: float) -> float:
+        """L_j no further from the frame's duty than d*_j, the duty at which master j's light
+        model says it would reach T at e_ref. Eq. 5's gains (the paper's k_l on an error in
+        levels above all) fix the step per level of error, but the levels one duty step buys
+        vary tenfold from a camera the LED lights weakly to one it lights strongly: past d* the
+        step would overshoot and, with the light's delay, limit-cycle. The model's own
+        estimate of the need bounds it instead (a step towards d* is never lengthened)."""
+        model = self._models.get(cam_id)
+        if not self.params.light_feedforward or model is None or not (
+                model.clip_low <= st.x <= model.clip_high):
+            return level
+        need = model.duty_for(st.x, st.e_us, st.duty, max(e_ref, st.e_us),
+                              self.config.target_brightness)
+        if need is None:
+            return level
+        if level > st.duty:
+            return min(level, max(need, st.duty))
+        return max(level, min(need, st.duty))
+
     def _authority(self, cam_id: str, st: _Stats, e_ref: float) -> dict[str, object]:
         """Whether the LED can bring master ``cam_id`` to T: its frame carried by its light model
         to the exposure caps and ``max_duty``. When even the most any fit consistent with its
         frames allows is short of (1 − margin)·T, it is out of reach (left out of the light);
-        back in when the best fit says it would reach T."""
+        back in when even the least they allow reaches T."""
         prm, target = self.params, self.config.target_brightness
         model = self._models.get(cam_id)
         if model is None or model.fit is None or not prm.light_authority:
@@ -460,13 +483,13 @@ class ConsensusController(Controller):
             return {"reach": None}  # a clipped frame cannot be carried: the last verdict stands
         e_to = max(e_ref, st.e_us)
         reach = model.brightness_at(st.x, st.e_us, st.duty, e_to, prm.max_duty)
-        bound = model.brightness_bound(st.x, st.e_us, st.duty, e_to, prm.max_duty)
-        if bound < (1.0 - prm.authority_margin) * target:
+        least, most = model.brightness_bounds(st.x, st.e_us, st.duty, e_to, prm.max_duty)
+        if most < (1.0 - prm.authority_margin) * target:
             self._out_of_reach.add(cam_id)
-        elif reach >= target:
+        elif least >= target:
             self._out_of_reach.discard(cam_id)
-        return {"reach": reach, "reach_bound": bound, "share": model.share(st.duty),
-                "kappa": model.kappa}
+        return {"reach": reach, "reach_least": least, "reach_most": most,
+                "share": model.share(st.duty), "kappa": model.kappa}
 
     def _light_pid_update(self, cam_id: str, x_hat: float, duty_obs: float, now_s: float) -> float:
         """u_l(t) of Algorithm 1, line 13, as a duty increment bounded to [min_duty, max_duty]."""

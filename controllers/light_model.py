@@ -27,9 +27,11 @@ What the controller reads from it:
 * :meth:`LightModel.light_ratio` — L(d_to)/L(d_from): the factor by which a duty change scales
   the camera's light, hence 1/ratio is the feed-forward on its exposure.
 * :meth:`LightModel.brightness_at` — the brightness the camera would have at another exposure and
-  duty (κ-extrapolation); :meth:`LightModel.brightness_bound` the most it could have under any
-  fit the frames cannot tell from the best — at the exposure caps and the largest duty, whether
-  the LED can bring it to the target at all (its *authority* over the light).
+  duty (κ-extrapolation); :meth:`LightModel.brightness_bounds` the least and most it could have
+  under the fits the frames cannot tell from the best — at the exposure caps and the largest
+  duty, whether the LED can bring it to the target at all (its *authority* over the light).
+* :meth:`LightModel.duty_for` — the duty at which it would read the target: a light step need
+  never go past it, whatever the loop's gains.
 * :meth:`LightModel.ratio_spread_stops` — how uncertain that ratio still is: a duty step whose
   effect the frames cannot yet tell within a small part of a stop is too big to feed forward.
 * :meth:`LightModel.share` — the LED's share of the camera's light at a duty (diagnostics).
@@ -38,7 +40,6 @@ What the controller reads from it:
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,9 @@ KAPPA_GRID = np.exp(np.linspace(math.log(0.15), math.log(1.6), 33))
 """Exposure elasticities tried by the fit (0.15 … 1.6, geometric)."""
 DEAD_ZONE_GRID = np.linspace(0.0, 0.15, 16)
 """Dead zones tried by the fit (duty below which the LED gives no light)."""
+DUTY_CELL = 0.005
+LOG_EXPOSURE_CELL = 0.05
+"""Frames closer than this in duty and in log exposure (≈ 0.07 stop) share one sample."""
 NOISE_FLOOR_LOG = 0.01
 """Least noise assumed on log X̃ (1 %) when telling fits apart."""
 
@@ -76,33 +80,38 @@ class LightFit:
 class LightModel:
     """Online fit of one camera's X̃ = c·(e·(A + B·d))^κ over its recent frames."""
 
+    clip_low: float = 3.0
+    clip_high: float = 245.0
+    """Frames whose brightness X̃ lies outside [clip_low, clip_high] are mostly black or white."""
+
     def __init__(
         self,
-        window_s: float = 4.0,
+        window_s: float = 6.0,
         max_samples: int = 160,
         min_samples: int = 3,
         min_span_duty: float = 0.03,
         kappa_prior: float = 1.0,
         prior_weight: float = 2e-5,
-        clip_low: float = 3.0,
-        clip_high: float = 245.0,
     ) -> None:
         self.window_s = window_s
         self.min_samples = min_samples
         self.min_span_duty = min_span_duty
         self.kappa_prior = kappa_prior
         self.prior_weight = prior_weight
-        self.clip_low, self.clip_high = clip_low, clip_high
-        self._samples: deque[tuple[float, float, float, float]] = deque(maxlen=max_samples)
+        self.max_samples = max_samples
+        # (duty cell, exposure cell) -> (t_s, duty, log e, log X̃), oldest first
+        self._samples: dict[tuple[int, int], tuple[float, float, float, float]] = {}
         self.fit: LightFit | None = None
         self._near: list[LightFit] = []
         self._undetermined = True
+        self._span = 0.0  # widest duty span fitted since the last change of scene
 
     def reset(self) -> None:
         self._samples.clear()
         self.fit = None
         self._near = []
         self._undetermined = True
+        self._span = 0.0
 
     def add(self, t_s: float, brightness: float, exposure_value_us: float, duty: float) -> None:
         """One frame: its brightness X̃, exposure value and the duty that lit it. Clipped frames
@@ -111,16 +120,22 @@ class LightModel:
             return
         if not all(math.isfinite(v) for v in (t_s, brightness, exposure_value_us, duty)):
             return
-        self._samples.append((float(t_s), float(duty), math.log(exposure_value_us),
-                              math.log(brightness)))
-        while self._samples and self._samples[0][0] < t_s - self.window_s:
-            self._samples.popleft()
+        log_e = math.log(exposure_value_us)
+        # one sample per cell of (duty, exposure): a light held steady for seconds is one
+        # operating point, not hundreds that would outweigh the frames that moved it
+        cell = (round(duty / DUTY_CELL), round(log_e / LOG_EXPOSURE_CELL))
+        self._samples.pop(cell, None)
+        self._samples[cell] = (float(t_s), float(duty), log_e, math.log(brightness))
+        for key in [k for k, v in self._samples.items() if v[0] < t_s - self.window_s]:
+            del self._samples[key]
+        while len(self._samples) > self.max_samples:
+            del self._samples[next(iter(self._samples))]
         self._refit()
 
     def _refit(self) -> None:
         if len(self._samples) < self.min_samples:
             return
-        data = np.asarray(self._samples)
+        data = np.asarray(list(self._samples.values()))
         d, log_e, log_x = data[:, 1], data[:, 2], data[:, 3]
         lo, hi = float(d.min()), float(d.max())
         if hi - lo < self.min_span_duty:
@@ -177,13 +192,16 @@ class LightModel:
         after start-up leaves only a sliver of duty in the window): it replaces the current one
         only once that no longer explains the recent frames (the scene changed), judged with a
         free scale (the scale drifts as the robot moves; the controller uses only ratios)."""
-        cur = self.fit
-        if cur is None or fit.duty_hi - fit.duty_lo >= 0.9 * (cur.duty_hi - cur.duty_lo):
-            return True
+        cur, span = self.fit, fit.duty_hi - fit.duty_lo
+        if cur is None or span >= 0.9 * self._span:  # against the widest since the scene
+            self._span = max(self._span, span)  # changed, so that a shrinking window does
+            return True  # not ratchet it down fit by fit
         light = np.maximum(cur.a + cur.b * np.maximum(d - cur.dead_zone, 0.0), 1e-300)
         res = log_x - cur.kappa * (log_e + np.log(light))
-        stale_rms = float(np.std(res))
-        return stale_rms > 3.0 * max(fit.rms_log, NOISE_FLOOR_LOG)
+        if float(np.std(res)) > 3.0 * max(fit.rms_log, NOISE_FLOOR_LOG):
+            self._span = span  # stale: the scene changed, start over from this fit
+            return True
+        return False
 
     # -- what a controller reads --------------------------------------------------------------
     def light_ratio(self, duty_from: float, duty_to: float) -> float:
@@ -202,17 +220,34 @@ class LightModel:
         gain = (to_exposure_value_us / exposure_value_us) * self.light_ratio(duty, to_duty)
         return float(brightness * gain**kappa)
 
-    def brightness_bound(self, brightness: float, exposure_value_us: float, duty: float,
-                         to_exposure_value_us: float, to_duty: float) -> float:
-        """The most :meth:`brightness_at` could be under any fit the frames cannot tell from the
-        best one (infinite while they leave the LED's effect undetermined, e.g. every frame
-        inside a possible dead zone): a camera is known to be out of the LED's reach only when
-        even this falls short."""
+    def brightness_bounds(self, brightness: float, exposure_value_us: float, duty: float,
+                          to_exposure_value_us: float, to_duty: float) -> tuple[float, float]:
+        """The least and the most :meth:`brightness_at` could be under the fits the frames
+        cannot tell from the best one ((0, inf) while they leave the LED's effect undetermined,
+        e.g. every frame inside a possible dead zone): a camera is known to be out of the LED's
+        reach only when even the most falls short, and known to be within it only when even
+        the least does not."""
         if self.fit is None or self._undetermined:
-            return math.inf
+            return 0.0, math.inf
         gain_e = to_exposure_value_us / exposure_value_us
-        return float(max(brightness * (gain_e * f.light(to_duty) / f.light(duty)) ** f.kappa
-                         for f in [self.fit, *self._near]))
+        values = [brightness * (gain_e * f.light(to_duty) / f.light(duty)) ** f.kappa
+                  for f in [self.fit, *self._near]]
+        return float(min(values)), float(max(values))
+
+    def duty_for(self, brightness: float, exposure_value_us: float, duty: float,
+                 to_exposure_value_us: float, target: float) -> float | None:
+        """The duty at which the frame (X̃ at e, d), carried to ``to_exposure_value_us``, would
+        read ``target`` under the best fit: L(d*) = L(d)·(T/X̃)^(1/κ) / (e_to/e), inverted on
+        L = A + B·max(d − d₀, 0). 0 when the ambient part alone is enough; None without a fit
+        that determines the LED's effect."""
+        f = self.fit
+        if f is None or self._undetermined or f.b <= 0 or brightness <= 0:
+            return None
+        needed = (f.light(duty) * (target / brightness) ** (1.0 / f.kappa)
+                  * exposure_value_us / to_exposure_value_us)
+        if needed <= f.a:
+            return 0.0
+        return float(f.dead_zone + (needed - f.a) / f.b)
 
     def ratio_spread_stops(self, duty_from: float, duty_to: float) -> float:
         """How uncertain :meth:`light_ratio` is: the spread, in stops, of L(duty_to)/L(duty_from)
