@@ -1,12 +1,13 @@
 """Loop overhead: one cycle of the service's loop with four cameras, without the cost of
 producing the frames — the simulator's rendering (the time inside ``grab``) is not counted at
-1604×1100, and at the real sensor size the frames are replayed (:mod:`backend.bench.replay`)."""
+1604×1100, and at the real sensor size the frames are replayed (:mod:`backend.bench.replay`).
+Both run at the worker's priority (``worker_priority``), as the loop does in the service."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms
+from backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
 from backend.bench.replay import ReplayCamera
 from backend.control_state import ControlState
 from backend.loop.engine import ControlLoop
@@ -42,11 +43,12 @@ def loop_overhead() -> BenchResult:
     rig = build_rig("dark-conduit", cameras=4, resolution=(1604, 1100))
     loop = ControlLoop({c.camera_id: c for c in rig.cameras}, rig.light, rig.clock, _state(),
                        ExposureLimits(), lambda _msg: None)
-    overheads, _ = _run(loop)
+    with worker_priority() as priority:
+        overheads, _ = _run(loop)
     loop.close()
     return BenchResult(median_ms=float(np.median(overheads)),
                        extra={"p99_ms": round(float(np.percentile(overheads, 99)), 3),
-                              "cycles": len(overheads)})
+                              "cycles": len(overheads), **priority})
 
 
 def recorded_frames(cameras: int, resolution: tuple[int, int], per_camera: int = 2
@@ -74,7 +76,8 @@ def loop_overhead_full_size() -> BenchResult:
     cams = {cam_id: ReplayCamera(cam_id, frames, clock) for cam_id, frames in recorded.items()}
     loop = ControlLoop(cams, SimLight(clock=clock), clock, _state(), ExposureLimits(),
                        lambda _msg: None)
-    overheads, totals = _run(loop)
+    with worker_priority() as priority:
+        overheads, totals = _run(loop)
     loop.close()
     sources = [frames[0] for frames in recorded.values()]
     targets = [np.empty_like(f) for f in sources]
@@ -83,9 +86,10 @@ def loop_overhead_full_size() -> BenchResult:
         for dst, src in zip(targets, sources, strict=True):
             np.copyto(dst, src)
 
-    copy_ms = median_ms(memcpy, repeats=50, warmup=5)
+    with worker_priority():
+        copy_ms = median_ms(memcpy, repeats=50, warmup=5)
     return BenchResult(median_ms=float(np.median(overheads)), reference_median_ms=copy_ms,
                        extra={"p99_ms": round(float(np.percentile(overheads, 99)), 3),
                               "cycle_median_ms": round(float(np.median(totals)), 3),
                               "cycles": len(overheads),
-                              "frame_mb": round(sources[0].nbytes / 2**20, 2)})
+                              "frame_mb": round(sources[0].nbytes / 2**20, 2), **priority})

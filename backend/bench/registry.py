@@ -7,12 +7,13 @@ Figures are medians over repeats: the machines are noisy.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import pkgutil
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,6 +73,27 @@ def _with_load(fn: BenchFn) -> BenchFn:
 
     run.__doc__ = fn.__doc__
     return run
+
+
+@contextlib.contextmanager
+def worker_priority() -> Iterator[dict[str, Any]]:
+    """Run the body at the priority the service's worker runs at (backend/worker/priority.py:
+    a session of its own at autogroup nice -10, nice -10, where permitted), then go back to
+    the nice values before (the session stays: services started afterwards get one like any
+    process started from a new terminal). The dict says what was in force, for the extras."""
+    from backend.worker.priority import AUTOGROUP, raise_priority
+
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    got = raise_priority()
+    try:
+        yield {"nice": got.nice, "autogroup_nice": got.autogroup_nice}
+    finally:
+        with contextlib.suppress(OSError):
+            for tid in os.listdir("/proc/self/task"):
+                with contextlib.suppress(ProcessLookupError):
+                    os.setpriority(os.PRIO_PROCESS, int(tid), before)
+            if got.autogroup_nice is not None:
+                AUTOGROUP.write_text(str(before))
 
 
 def _load() -> None:
