@@ -32,6 +32,7 @@ def init(address: str | None, workers: int | None) -> ModuleType:
     if address:
         ray.init(address=address, log_to_driver=False)
     else:
+        # on loopback only: a local Ray otherwise binds the machine's first network address
         ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
-                 log_to_driver=False, configure_logging=False)
+                 log_to_driver=False, configure_logging=False, _node_ip_address="127.0.0.1")
     return ray
