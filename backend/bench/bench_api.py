@@ -6,7 +6,7 @@ import os
 
 import psutil
 
-from backend.bench.loadgen import run_load, served, status
+from backend.bench.loadgen import cpu_hogs, run_load, served, status
 from backend.bench.registry import BenchResult, benchmark
 
 #: The simulated rig's resolution for these benchmarks (``LIGHTWELL_BENCH_RESOLUTION``, WxH):
@@ -54,3 +54,58 @@ def load_60s() -> BenchResult:
         "missed_cycles": after["missed_cycles"] - before["missed_cycles"],
         "cycles": after["cycle"] - before["cycle"], "expected_cycles": round(30 * seconds),
         "rss_start_mb": round(rss0, 1), "rss_end_mb": round(rss1, 1), "seconds": seconds})
+
+
+def _loop_status(base: str) -> dict:
+    """The worker's latest LoopStatus (shedding counters included), from the telemetry socket."""
+    import json
+
+    from websockets.sync.client import connect
+
+    url = base.replace("http://", "ws://") + "/api/v1/telemetry"
+    with connect(url, open_timeout=10) as ws:
+        ws.send(json.dumps({"subscribe": ["status"]}))
+        while True:
+            msg = json.loads(ws.recv(timeout=10))
+            if msg.get("topic") == "status":
+                return msg
+
+
+@benchmark("load-cpu-hog",
+           target="missed cycles <= 1 %, 0 spurious light faults (50 WS + 200 req/s + a busy "
+                  "process per core, 60 s)")
+def load_cpu_hog() -> BenchResult:
+    """The 50-WebSocket + 200 req/s load of ``load-50ws-200rps-60s`` with, for the same time,
+    one busy process per core (pure Python, never sleeping; killed by PID afterwards). The
+    loop's missed frames as a share of all frames, and the light faults raised meanwhile (the
+    simulated Talon is never silenced here, so every one is spurious)."""
+    import time
+
+    import httpx
+
+    seconds = float(os.environ.get("LIGHTWELL_BENCH_SECONDS", "60"))
+    with served(RESOLUTION) as base:
+        worker = psutil.Process(status(base)["worker"]["pid"])
+        before, shed_before = status(base), _loop_status(base)
+        start_s = time.time()
+        # the hogs in sessions of their own, as work started elsewhere on the machine (with
+        # autogroup on, hogs in this session would compete with the load generator, not the API)
+        with cpu_hogs(own_sessions=True) as hogs:
+            result = run_load(base, 200.0, seconds, ws_clients=50)
+        after, shed_after = status(base), _loop_status(base)
+        events = httpx.get(f"{base}/api/v1/events", params={"level": "error",
+                           "t_start_s": start_s, "limit": 10_000}, timeout=10).json()
+        nice = worker.nice()
+    cycles = after["cycle"] - before["cycle"]
+    missed = after["missed_cycles"] - before["missed_cycles"]
+    faults = [e for e in events if e["kind"] == "light-fault"]
+    return BenchResult(median_ms=result.percentile(50), extra={
+        "missed_pct": round(100 * missed / max(1, cycles + missed), 2),
+        "missed_cycles": missed, "cycles": cycles, "expected_cycles": round(30 * seconds),
+        "light_faults": len(faults), "p99_ms": round(result.percentile(99), 2),
+        "requests": len(result.latencies_ms), "errors_5xx": result.errors,
+        "ws_messages": result.ws_messages, "ws_errors": result.ws_errors,
+        "overruns": shed_after["overruns"] - shed_before["overruns"],
+        "shed": shed_after["shed"] - shed_before["shed"], "worker_nice": nice,
+        "hogs": len(hogs), "seconds": seconds,
+        "resolution": f"{RESOLUTION[0]}x{RESOLUTION[1]}"})

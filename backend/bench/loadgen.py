@@ -47,6 +47,33 @@ resolution = [{w}, {h}]
 """
 
 
+def _die_with_parent() -> None:
+    """In a child between fork and exec: SIGKILL it when the process that started it ends, so a
+    benchmark killed by a timeout leaves no service or busy process behind (Linux only)."""
+    import ctypes
+    import signal
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+@contextlib.contextmanager
+def cpu_hogs(n: int | None = None, own_sessions: bool = True) -> Iterator[list[int]]:
+    """One busy process per core (pure Python, never sleeping) for the body; killed by PID on
+    the way out, and by the kernel should this process die first. ``own_sessions``: each in a
+    session of its own, as work started elsewhere on the machine (where autogroup is on, a
+    busy process in this session competes only with what runs in this session)."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                              start_new_session=own_sessions, preexec_fn=_die_with_parent)
+             for _ in range(n or os.cpu_count() or 2)]
+    try:
+        yield [p.pid for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait(10)
+
+
 @contextlib.contextmanager
 def served(resolution: tuple[int, int], dashboard: bool = False) -> Iterator[str]:
     """Start ``lightwell serve`` on a free loopback port; yield its base URL; stop it."""
@@ -57,7 +84,8 @@ def served(resolution: tuple[int, int], dashboard: bool = False) -> Iterator[str
         env = {**os.environ, "LIGHTWELL_DATA_DIR": tmp, "LIGHTWELL_PORT": str(port),
                "LIGHTWELL_DASHBOARD": "true" if dashboard else "false"}
         proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--rig", str(rig)],
-                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                preexec_fn=_die_with_parent)
         base = f"http://127.0.0.1:{port}"
         try:
             deadline = time.monotonic() + 90

@@ -4,33 +4,15 @@ on the rig's clock (issue 15, item 7)."""
 
 from __future__ import annotations
 
-import contextlib
-import os
-import subprocess
-import sys
 import uuid
-from collections.abc import Iterator
 
 import pytest
 
+from backend.bench.loadgen import cpu_hogs
 from backend.telemetry import Event, LoopStatus
 from tests.backend.service_fixture import small_rig, start_service, wait_for
 
 HOG_CYCLES = 450  # 15 s of the loop at 30 Hz with the hogs running
-
-
-@contextlib.contextmanager
-def cpu_hogs(n: int | None = None) -> Iterator[list[int]]:
-    """One busy process per core (pure Python, never sleeps); killed by PID on the way out."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
-             for _ in range(n or os.cpu_count() or 2)]
-    try:
-        yield [p.pid for p in procs]
-    finally:
-        for p in procs:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(p.pid, 9)
-            p.wait(10)
 
 
 @pytest.fixture
@@ -42,7 +24,7 @@ def hogged_service(tmp_path):
     seen: list = []
     service.hub.subscribe(seen.extend)
     try:
-        with cpu_hogs():
+        with cpu_hogs(own_sessions=False):  # in the API's session: the worker must outrank it
             yield service, seen
     finally:
         service.close()
