@@ -21,7 +21,9 @@ from backend.loop.motion_watch import MotionReport
 from backend.rig import RigConfig
 from backend.settings import Settings
 from backend.state_file import load_state, save_state
+from backend.storage.recovery import open_or_set_aside, sqlite_path
 from backend.storage.retention import Pruner, RetentionPolicy
+from backend.storage.watch import StorageWatch
 from backend.telemetry import (
     CalibrationResult,
     CameraSample,
@@ -74,7 +76,9 @@ class Service:
         self.settings = settings
         self.rig = rig
         settings.data_dir.mkdir(parents=True, exist_ok=True)
-        opened = open_configured_database(settings)
+        # a damaged SQLite file is moved aside (control must not wait on storage)
+        opened, self.database_set_aside = open_or_set_aside(
+            settings.url(), lambda: open_configured_database(settings))
         self.engine = opened.engine
         self._writer_engine = (
             storage.create_db(settings.url(), busy_timeout_ms=WRITER_BUSY_TIMEOUT_MS)
@@ -105,6 +109,8 @@ class Service:
         elif refused is not None:
             self._record_event("warning", "control-not-restored",
                                f"saved control state refused, the rig's used: {refused}")
+        if self.database_set_aside is not None:
+            self._record_event("error", "database-corrupt", self.database_set_aside)
         for run_id in opened.aborted_run_ids:
             self._record_event("warning", "run-aborted",
                                f"run {run_id} was still running at the last shutdown: aborted")
@@ -115,8 +121,12 @@ class Service:
             if active is not None and self._calibration_ok(active):
                 self.supervisor.send("vignette-model", {"camera_id": cam, "data": active.data},
                                      sticky_key=f"vignette:{cam}")
+        self.storage_watch = StorageWatch(
+            sqlite_path(settings.url()), lambda: self.writer.stats().written,
+            self._loop_progress, lambda level, kind, text: self._record_event(level, kind, text))
         if start_worker:
             self.supervisor.start()
+            self.storage_watch.start()
 
     # -- control -----------------------------------------------------------------------------
     def set_state(self, update: dict[str, Any], params_for: str | None = None) -> ControlState:
@@ -307,11 +317,34 @@ class Service:
             self._record_event("error", "calibration-failed",
                                f"{msg.kind} calibration of {msg.camera_id}: {msg.error}")
             return
-        cal = storage.add_calibration(self.engine, msg.camera_id, msg.kind, msg.data,
-                                      activate=True, notes=msg.notes)
-        self._use_calibration(cal)
-        self._record_event("info", "calibration", f"{msg.kind} calibration {cal.id} of "
-                           f"{msg.camera_id} stored and activated")
+
+        def store(engine: Any) -> storage.Calibration:  # retried by the writer while refused
+            return storage.add_calibration(engine, msg.camera_id, msg.kind, msg.data,
+                                           activate=True, notes=msg.notes)
+
+        def stored(cal: storage.Calibration) -> None:
+            self._use_calibration(cal)
+            self._record_event("info", "calibration", f"{msg.kind} calibration {cal.id} of "
+                               f"{msg.camera_id} stored and activated")
+
+        self.writer.put_job(storage.Job(store, stored,
+                                        f"the {msg.kind} calibration of {msg.camera_id}"))
+
+    def _loop_progress(self) -> tuple[int, bool]:
+        """(cycle, whether the loop produces samples) for the storage watch."""
+        st = self.hub.status
+        if st is None:
+            return 0, False
+        return st.cycle, any(st.cameras_online.values()) or self.rig.light is not None
+
+    def degraded(self) -> list[str]:
+        """What is wrong with recording now (each fails /ready)."""
+        out = [f"storage: {self.storage_watch.alarm}"] if self.storage_watch.alarm else []
+        if self.storage_watch.database_lost:
+            out.append(f"storage: {self.storage_watch.database_lost}")
+        out += [f"telemetry subscriber {f.name} failing ({f.count}): {f.last_error}"
+                for f in self.hub.failures() if f.recent()]
+        return out
 
     def _record_event(self, level: str, kind: str, message: str, **data: Any) -> None:
         self.hub.publish([Event(time.time(), level=level, kind=kind, message=message,
@@ -345,7 +378,11 @@ class Service:
             "light_fault": st.light_fault if st else None,
             "run_id": self.run_id,
             "storage": {"written": w.written, "buffered": w.buffered, "dropped": w.dropped,
-                        "last_error": w.last_error},
+                        "last_error": w.last_error, "alarm": self.storage_watch.alarm,
+                        "database_lost": self.storage_watch.database_lost,
+                        "set_aside_at_start": self.database_set_aside},
+            "subscribers": [{"name": f.name, "errors": f.count, "last_error": f.last_error,
+                             "last_t_s": f.last_t_s} for f in self.hub.failures()],
             "uptime_s": time.time() - self.started_s,
         }
 
@@ -355,10 +392,11 @@ class Service:
         alive = self.supervisor.worker_state == "running" and age is not None and age < 2.0
         cams_ok = any(c["online"] for c in status["cameras"].values())
         control_ok = self.control_rejected is None
-        return alive and cams_ok and control_ok, {
+        degraded = self.degraded()
+        return alive and cams_ok and control_ok and not degraded, {
             "worker_alive": alive, "cameras": status["cameras"],
             "control_rejected": self.control_rejected,
-            "rejected_commands": self.rejected_commands}
+            "rejected_commands": self.rejected_commands, "degraded": degraded}
 
     def on_close(self, fn: Callable[[], None]) -> None:
         """Call ``fn`` when the service closes (the dashboard stops with it)."""
@@ -379,6 +417,7 @@ class Service:
                                f"run {self.run_id} ended by the service shutting down")
             with contextlib.suppress(storage.StorageError):
                 self.stop_run("completed")
+        self.storage_watch.stop()
         self.pruner.stop()
         self.writer.close()
         if self._writer_engine is not self.engine:

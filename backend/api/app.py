@@ -12,6 +12,7 @@ from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.api import (
@@ -79,6 +80,13 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
         """FastAPI's 422, with inputs JSON cannot carry (NaN, ±Infinity) shown as text."""
         return JSONResponse({"detail": json_safe(jsonable_encoder(exc.errors()))},
                             status_code=422)
+
+    @app.exception_handler(OperationalError)
+    async def _busy(_request: Request, exc: OperationalError) -> JSONResponse:
+        """A database locked or away (another writer, a full disk): 503, try again later."""
+        reason = str(exc.orig or exc).splitlines()[0][:200]
+        return JSONResponse({"detail": f"database unavailable: {reason}"}, status_code=503,
+                            headers={"Retry-After": "1"})
 
     @app.exception_handler(ValueError)
     async def _bad_value(_request: Request, exc: ValueError) -> JSONResponse:

@@ -55,7 +55,7 @@ from backend.storage.queries import (
     samples,
 )
 from backend.storage.runs import count_runs, current_run, get_run, list_runs, start_run, stop_run
-from backend.storage.writer import BatchWriter, WriterStats
+from backend.storage.writer import BatchWriter, Job, WriterStats
 
 __all__ = [
     "CAMERA_COLUMNS",
@@ -69,6 +69,7 @@ __all__ = [
     "Diagnostic",
     "Event",
     "IntegrityCheckError",
+    "Job",
     "LightSample",
     "NotFoundError",
     "OpenedDatabase",

@@ -6,6 +6,7 @@ from sqlalchemy import Engine, update
 from sqlmodel import Session, select
 
 from backend.storage import _validate as v
+from backend.storage.db import for_writing
 from backend.storage.errors import NotFoundError
 from backend.storage.models import CALIBRATION_KINDS, Calibration
 
@@ -21,7 +22,7 @@ def add_calibration(engine: Engine, camera_id: str, kind: str, data: str,
     v.text_field("notes", notes, allow_empty=True, max_len=10_000)
     if not isinstance(activate, bool):
         raise ValueError(f"activate: expected a bool, got {activate!r}")
-    with Session(engine, expire_on_commit=False) as session:
+    with Session(for_writing(engine), expire_on_commit=False) as session:
         if activate:
             _deactivate(session, camera_id, kind)
         calibration = Calibration(camera_id=camera_id, kind=kind, data=data, notes=notes,
@@ -35,7 +36,7 @@ def add_calibration(engine: Engine, camera_id: str, kind: str, data: str,
 def activate_calibration(engine: Engine, calibration_id: int) -> Calibration:
     """Make one calibration the active one of its camera and kind, in one transaction."""
     v.integer("calibration_id", calibration_id, lo=1)
-    with Session(engine, expire_on_commit=False) as session:
+    with Session(for_writing(engine), expire_on_commit=False) as session:
         calibration = session.get(Calibration, calibration_id)
         if calibration is None:
             raise NotFoundError(f"calibration {calibration_id} does not exist")

@@ -105,9 +105,24 @@ def create_db(url: str, *, busy_timeout_ms: int = DEFAULT_BUSY_TIMEOUT_MS,
 
     @event.listens_for(engine, "begin")
     def _on_begin(conn: Connection) -> None:
-        conn.exec_driver_sql("BEGIN")
+        immediate = conn.get_execution_options().get(IMMEDIATE_OPTION, False)
+        conn.exec_driver_sql("BEGIN IMMEDIATE" if immediate else "BEGIN")
 
     return engine
+
+
+IMMEDIATE_OPTION = "lightwell_immediate"
+
+
+def for_writing(engine: Engine) -> Engine:
+    """``engine`` whose transactions take SQLite's write lock at BEGIN (``BEGIN IMMEDIATE``).
+
+    A transaction that reads, then writes (activate a calibration: read it, then update) in WAL
+    mode must upgrade its read lock, and SQLite fails that upgrade at once with "database is
+    locked" when another writer holds the lock — the busy timeout does not apply. Taking the
+    write lock first makes such a transaction wait (up to the busy timeout) like any write.
+    Other databases: the same engine, unchanged."""
+    return engine.execution_options(**{IMMEDIATE_OPTION: True}) if is_sqlite(engine) else engine
 
 
 # ---------------------------------------------------------------- migrations

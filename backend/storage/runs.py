@@ -10,6 +10,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
 from backend.storage import _validate as v
+from backend.storage.db import for_writing
 from backend.storage.errors import NotFoundError, RunConflictError
 from backend.storage.models import Run, utcnow
 
@@ -50,7 +51,7 @@ def stop_run(engine: Engine, run_id: int, status: str = "completed",
     """End a running run as ``completed`` (or ``aborted``)."""
     v.integer("run_id", run_id, lo=1)
     v.choice("status", status, END_STATUSES)
-    with Session(engine, expire_on_commit=False) as session:
+    with Session(for_writing(engine), expire_on_commit=False) as session:
         run = session.get(Run, run_id)
         if run is None:
             raise NotFoundError(f"run {run_id} does not exist")

@@ -18,6 +18,10 @@ reported as a count.
 Rows a database rejects for good (a constraint violation, not a transient error) are isolated by
 retrying the batch's rows one by one; the bad ones are counted in ``dropped`` and reported, the
 rest are written, so one bad record cannot wedge the writer.
+
+Jobs (:meth:`BatchWriter.put_job`): a write that is more than rows (a calibration stored and
+made active, which needs its id back) runs in the writer thread in order with the rows, is
+retried like them while the database refuses, and then hands its result to a continuation.
 """
 
 from __future__ import annotations
@@ -36,6 +40,16 @@ from sqlmodel import SQLModel
 log = logging.getLogger(__name__)
 
 Row = tuple[Any, dict[str, Any]]  # (table, column values)
+
+
+@dataclass(frozen=True)
+class Job:
+    """``run(engine)`` in the writer thread (retried while the database refuses, so it must
+    write in one transaction), then ``then(result)`` once (its errors are logged)."""
+
+    run: Callable[[Engine], Any]
+    then: Callable[[Any], None] | None = None
+    what: str = "job"
 
 
 @dataclass(frozen=True)
@@ -109,6 +123,16 @@ class BatchWriter:
                 self._dropped += 1
                 return False
             self._buffer.append(record)
+            return True
+
+    def put_job(self, job: Job) -> bool:
+        """Queue a job (see :class:`Job`); False (``dropped`` += 1) when full or closed."""
+        with self._lock:
+            if self._closed or len(self._buffer) + self._pending_len >= self.capacity:
+                self._dropped += 1
+                log.error("database writer full or closed: %s dropped", job.what)
+                return False
+            self._buffer.append(job)
             return True
 
     def put_row(self, table: type[SQLModel], row: dict[str, Any]) -> bool:
@@ -228,8 +252,8 @@ class BatchWriter:
         with self._lock:
             self._pending.extend(rows)
 
-    def _as_row(self, record: Any) -> Row:
-        if isinstance(record, tuple):
+    def _as_row(self, record: Any) -> Row | Job:
+        if isinstance(record, (tuple, Job)):
             return record
         table = type(record).__table__
         cols = self._columns.get(table)
@@ -238,24 +262,56 @@ class BatchWriter:
         return table, {c: getattr(record, c) for c in cols}
 
     def _write_once(self) -> bool:
+        """Everything pending, in order: runs of rows in one transaction each, jobs alone."""
         self._take()
-        batch = self._pending
-        if not batch:
+        if not self._pending:
             return True
         start = time.perf_counter()
-        try:
-            self._insert(batch)
-        except IntegrityError as exc:
-            return self._insert_row_by_row(exc)
-        except (DBAPIError, StatementError, OSError) as exc:
-            self._report(exc, f"{len(batch)} record(s) kept for retry")
-            return False
-        self._done_rows(len(batch), 0)
+        rejected = False
+        while self._pending:
+            head = self._pending[0]
+            if isinstance(head, Job):
+                if not self._run_job(head):
+                    return False
+                continue
+            n = next((i for i, r in enumerate(self._pending) if isinstance(r, Job)),
+                     len(self._pending))
+            batch = self._pending[:n]
+            try:
+                self._insert(batch)
+            except IntegrityError as exc:
+                if not self._insert_row_by_row(exc, n):
+                    return False
+                rejected = True  # its report stays the last error
+                continue
+            except (DBAPIError, StatementError, OSError) as exc:
+                self._report(exc, f"{len(self._pending)} record(s) kept for retry")
+                return False
+            self._done_rows(len(batch), 0)
         self._flushes += 1
         self._last_flush_s = time.perf_counter() - start
-        if self._last_error is not None:
+        if self._last_error is not None and not rejected:
             log.info("database writes recovered")
             self._last_error = None
+        return True
+
+    def _run_job(self, job: Job) -> bool:
+        try:
+            result = job.run(self._engine)
+        except (DBAPIError, StatementError, OSError) as exc:
+            self._report(exc, f"{job.what} and {len(self._pending) - 1} record(s) kept for "
+                         "retry")
+            return False
+        except Exception:  # a bug in the job, not the database: never retried for ever
+            log.exception("database writer: %s failed and was dropped", job.what)
+            self._done_rows(0, 1)
+            return True
+        self._done_rows(1, 0)
+        if job.then is not None:
+            try:
+                job.then(result)
+            except Exception:
+                log.exception("database writer: what follows %s failed", job.what)
         return True
 
     def _done_rows(self, written: int, rejected: int) -> None:
@@ -267,10 +323,11 @@ class BatchWriter:
             self._written += written
             self._dropped += rejected
 
-    def _insert_row_by_row(self, first: IntegrityError) -> bool:
-        """Isolate rows the database rejects for good; the others are written."""
+    def _insert_row_by_row(self, first: IntegrityError, n: int) -> bool:
+        """Isolate the first ``n`` pending rows the database rejects for good; the others are
+        written."""
         rejected = 0
-        while self._pending:
+        for _ in range(n):
             table, row = self._pending[0]
             try:
                 with self._engine.begin() as conn:
@@ -283,7 +340,6 @@ class BatchWriter:
                 self._report(exc, f"{len(self._pending)} record(s) kept for retry")
                 return False
             self._done_rows(1, 0)
-        self._flushes += 1
         self._report(first, f"{rejected} record(s) rejected and dropped")
         return True
 
