@@ -1,5 +1,9 @@
 """Schemathesis against the OpenAPI schema: every operation, 200+ examples, no 5xx, responses
-conform to the schema. Runs against the real service (worker process, SQLite file)."""
+conform to the schema. Runs against the real service (worker process, SQLite file) with an API
+token, which schemathesis sends as the schema's security scheme says (and leaves out where it
+checks that the token is enforced)."""
+
+import secrets
 
 import pytest
 import schemathesis
@@ -12,13 +16,25 @@ from tests.backend.service_fixture import start_service
 
 @pytest.fixture(scope="module")
 def api_schema(tmp_path_factory):
-    service = start_service(tmp_path_factory.mktemp("fuzz"))
+    # schemathesis' ASGI client sends Host: testserver; the Host check stays on, naming it
+    service = start_service(tmp_path_factory.mktemp("fuzz"), api_token=TOKEN,
+                            allowed_hosts=["testserver", "127.0.0.1", "localhost"])
     app = create_app(service)
     yield schemathesis.openapi.from_asgi("/openapi.json", app)
     service.close()
 
 
+TOKEN = secrets.token_hex(16)  # 128 bits, the least the service accepts
 schema = schemathesis.pytest.from_fixture("api_schema")
+
+
+@schema.auth()
+class BearerToken:
+    def get(self, case, context):
+        return TOKEN
+
+    def set(self, case, data, context):
+        case.headers = {**(case.headers or {}), "Authorization": f"Bearer {data}"}
 
 
 @schema.parametrize()
