@@ -12,10 +12,12 @@ new set of corners starts. Tracking over several frames rather than one pair mat
 length of a noisy displacement is biased upwards (by ≈ σ²/d for a small displacement d), and a
 texture that moves by whole texels per frame (the simulator's) alternates between two lengths;
 over ``span`` frames both shrink against the displacement. The estimate is the mean of the last
-``window`` such estimates; between spans the estimator rests ``pause_s`` (its cost is ≈ 1.5 ms a
-frame while tracking).
+``window`` such estimates; between spans the estimator rests ``pause_s``: in the loop it costs
+≈ 0.6 ms per camera and cycle on average (four 802 × 550 cameras at 30 Hz: 2.4 ms of a 38 ms
+cycle's CPU, measured on the 2-core development machine).
 
-Frames are smoothed first (Gaussian, σ = ``smooth_px``): pixel noise at high gain and texture
+Frames are binned to at most ``max_side`` pixels (the cost is per frame) and smoothed
+(Gaussian, σ = ``smooth_px``): pixel noise at high gain and texture
 finer than a pixel (aliased, it does not move coherently) otherwise make corners that do not
 track. Brightness constancy is helped by scaling the earlier frame to the later one's mean (the
 controller changes the exposure between them). Lengths are in the image's pixels times
@@ -47,8 +49,9 @@ class _Tracks:
 
 class FlowEstimator:
     def __init__(self, *, grid: int = 12, min_tracks: int = 20, span: int = 6,
-                 pause_s: float = 0.3, max_gap_s: float = 0.5, window: int = 3,
-                 fb_tol_px: float = 1.0, smooth_px: float = 1.0, min_mean: float = 4.0) -> None:
+                 pause_s: float = 0.5, max_gap_s: float = 0.5, window: int = 3,
+                 fb_tol_px: float = 1.0, smooth_px: float = 1.0, max_side: int = 256,
+                 min_mean: float = 4.0) -> None:
         if grid * grid < min_tracks or min_tracks < 1:
             raise ValueError("need grid² >= min_tracks >= 1")
         if not (max_gap_s > 0 and fb_tol_px > 0 and window >= 1 and span >= 1
@@ -64,6 +67,7 @@ class FlowEstimator:
         self.fb_tol_px = fb_tol_px
         self.min_mean = min_mean
         self.smooth_px = smooth_px
+        self.max_side = max_side
         self._tracks: _Tracks | None = None
         self._speeds: deque[float] = deque(maxlen=window)
         self.last_time_s: float | None = None  # time of the newest estimate
@@ -92,9 +96,7 @@ class FlowEstimator:
                              f"{time_s!r}, {px_scale!r}")
         if time_s < self._resume_s:
             return None
-        # a new array either way: the caller's buffer may be reused
-        image = (cv2.GaussianBlur(image, (0, 0), self.smooth_px) if self.smooth_px > 0
-                 else image.copy())
+        image, px_scale = self._prepared(image, px_scale)
         tr = self._tracks
         dt = time_s - tr.t_s if tr is not None else 0.0
         if tr is None or tr.image.shape != image.shape or not 0 < dt <= self.max_gap_s:
@@ -115,6 +117,21 @@ class FlowEstimator:
         self._tracks = None
         self._resume_s = time_s + self.pause_s  # rest before the next span: CPU for control
         return self.speed_px_s
+
+    def _prepared(self, image: np.ndarray, px_scale: float) -> tuple[np.ndarray, float]:
+        """``image`` binned to at most ``max_side`` and smoothed (a new array: the caller's
+        buffer may be reused), and the sensor px per px of the result."""
+        k = 1
+        while max(image.shape) // k > self.max_side:
+            k += 1
+        if k > 1:
+            size = (image.shape[1] // k, image.shape[0] // k)
+            image = cv2.resize(image[: size[1] * k, : size[0] * k], size,
+                               interpolation=cv2.INTER_AREA)
+            px_scale *= k
+        if self.smooth_px > 0:
+            return cv2.GaussianBlur(image, (0, 0), self.smooth_px), px_scale
+        return (image.copy() if k == 1 else image), px_scale
 
     def _start(self, image: np.ndarray, time_s: float) -> None:
         corners = self._corners(image) if image.mean() >= self.min_mean else None

@@ -89,3 +89,30 @@ def test_bad_motion_is_refused_naming_the_field(client, body):
     assert r.status_code == 422, r.text
     field = next(iter(json.loads(body.replace("NaN", "0").replace("Infinity", "0"))))
     assert field in json.dumps(r.json()["detail"])
+
+
+def test_rig_files_give_the_geometry_and_the_motion_settings():
+    from backend.loop.motion_rig import motion_watch_for
+    from backend.rig import RigFileError, default_rig, parse_rig
+
+    rig = parse_rig({"cameras": [{"id": "front", "backend": "aravis",
+                                  "params": {"ip": "10.0.0.2"}, "mount": {"yaw_deg": 90}},
+                                 {"id": "back", "backend": "aravis",
+                                  "params": {"ip": "10.0.0.3"}}],
+                     "conduit": {"diameter_m": 4, "camera_height_m": 1.0},
+                     "motion": {"given_timeout_s": 1.0}})
+    watch = motion_watch_for(rig)
+    assert list(watch.pointing) == ["front"]  # "back" has no mount: its flow only
+    assert watch.pointing["front"].yaw_deg == 90.0 and watch.settings.given_timeout_s == 1.0
+    assert isinstance(watch.surface, Conduit) and watch.surface.diameter_m == 4.0
+    no_conduit = parse_rig({"cameras": [{"id": "a", "backend": "aravis",
+                                         "params": {"ip": "10.0.0.2"}, "mount": {}}],
+                            "motion": {"scene_distance_m": 3.5}})
+    assert motion_watch_for(no_conduit).surface.distance_m == 3.5
+    sim = motion_watch_for(default_rig())  # a simulated rig: its scenario's yaws and conduit
+    assert [p.yaw_deg for p in sim.pointing.values()] == [45.0, 135.0, 225.0, 315.0]
+    assert sim.surface == Conduit(diameter_m=10.0, camera_height_m=1.0)
+    with pytest.raises(RigFileError, match=r"motion\.given_timeout_s"):
+        parse_rig({"cameras": [{"id": "a"}], "motion": {"given_timeout_s": -1}})
+    with pytest.raises(RigFileError, match=r"limits\.max_blur_px"):
+        parse_rig({"cameras": [{"id": "a"}], "limits": {"max_blur_px": 0}})
