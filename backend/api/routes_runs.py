@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, status
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import StreamingResponse
 
-from backend import storage
+from backend import jsonsafe, storage
 from backend.api.deps import ServiceDep, TokenDep
 from backend.api.schemas import RunIn, RunOut
 
 router = APIRouter(tags=["runs"])
 
 Limit = Annotated[int, Query(ge=1, le=100_000)]
+MAX_SAMPLES_PAGE = 10_000  # ~2.7 MB of JSON; more with offset= (pages never overlap)
+SamplesLimit = Annotated[int, Query(ge=1, le=MAX_SAMPLES_PAGE)]
 Offset = Annotated[int, Query(ge=0, le=10**9)]
 TimeS = Annotated[float | None, Query(ge=-1e12, le=1e12)]
 RunId = Annotated[int | None, Query(ge=1, le=2**62)]
@@ -57,7 +60,9 @@ def get_run(run_id: Annotated[int, Path(ge=1, le=2**62)], service: ServiceDep) -
     return run_out(run)
 
 
-@router.get("/samples", responses={200: {"content": {"text/csv": {}}}})
+@router.get("/samples", responses={200: {"content": {
+    "application/json": {"schema": {"type": "array", "items": {"type": "object"}}},
+    "text/csv": {"schema": {"type": "string"}}}}})
 def samples(
     service: ServiceDep,
     kind: Literal["camera", "light"] = "camera",
@@ -65,11 +70,12 @@ def samples(
     camera_id: CameraQ = None,
     t_start_s: TimeS = None,
     t_end_s: TimeS = None,
-    limit: Limit = 1000,
+    limit: SamplesLimit = 1000,
     offset: Offset = 0,
     format: Literal["json", "csv"] = "json",
 ) -> Any:
-    """Stored samples, oldest first; ``format=csv`` gives a CSV file."""
+    """Stored samples, oldest first, at most 10 000 a page (``offset`` for the next), streamed
+    as they are read; ``format=csv`` gives a CSV file."""
     if kind == "light" and camera_id is not None:
         raise HTTPException(422, detail=[{"loc": ["query", "camera_id"], "type": "value_error",
                                           "msg": "camera_id only applies to kind=camera"}])
@@ -77,10 +83,29 @@ def samples(
                "offset": offset}
     if kind == "camera":
         filters["camera_id"] = camera_id
+    chunks = storage.iter_samples(service.engine, kind, **filters)  # validates now
     if format == "csv":
-        text = storage.samples_csv(service.engine, kind, **filters)
-        return PlainTextResponse(text, media_type="text/csv")
-    return storage.samples(service.engine, kind, **filters)
+        columns = storage.sample_columns(kind)
+        lines = (storage.to_csv(rows, columns).split("\n", 1)[1] for rows in chunks)
+        return StreamingResponse(_prefixed(",".join(columns) + "\n", lines),
+                                 media_type="text/csv")
+    return StreamingResponse(_json_array(chunks), media_type="application/json")
+
+
+def _prefixed(first: str, rest: Iterator[str]) -> Iterator[str]:
+    yield first
+    yield from rest
+
+
+def _json_array(chunks: Iterator[list[dict[str, Any]]]) -> Iterator[str]:
+    """``[row, row, …]`` as strict JSON (a NaN stored is null), one chunk at a time."""
+    yield "["
+    first = True
+    for rows in chunks:
+        for row in rows:
+            yield ("" if first else ",") + jsonsafe.dumps(row)
+            first = False
+    yield "]"
 
 
 @router.get("/events")

@@ -59,6 +59,25 @@ def parse_subscription(text: str) -> tuple[set[str], set[str] | None]:
     return set(topics), (set(cameras) if cameras is not None else None)
 
 
+MAX_STATUS_TEXT = 200
+
+
+def _slim(message: dict[str, Any]) -> dict[str, Any]:
+    """A status message without its long texts (a response curve is ~5 KB of JSON, at 30 Hz to
+    every subscriber): each is replaced by how long it is; GET /api/v1/control has them."""
+    if message.get("topic") != "status" or not message.get("control"):
+        return message
+
+    def cut(value: Any) -> Any:
+        if isinstance(value, str) and len(value) > MAX_STATUS_TEXT:
+            return f"<{len(value)} characters: GET /api/v1/control>"
+        if isinstance(value, dict):
+            return {k: cut(v) for k, v in value.items()}
+        return value
+
+    return {**message, "control": cut(message["control"])}
+
+
 class Encoder:
     """Serialises each telemetry batch once, for every WebSocket client."""
 
@@ -82,7 +101,7 @@ class Encoder:
         if not self._clients:
             return
         # strict JSON: a NaN or an overflowed value (kp 1e308 → -inf) is null, never -Infinity
-        encoded = [(m.topic, getattr(m, "camera_id", None), jsonsafe.dumps(m.as_dict()))
+        encoded = [(m.topic, getattr(m, "camera_id", None), jsonsafe.dumps(_slim(m.as_dict())))
                    for m in batch]
         for fn in list(self._clients):
             fn(encoded)

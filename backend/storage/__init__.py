@@ -51,6 +51,7 @@ from backend.storage.queries import (
     LIGHT_COLUMNS,
     diagnostics,
     events,
+    iter_samples,
     sample_columns,
     samples,
 )
@@ -93,6 +94,7 @@ __all__ = [
     "integrity_ok",
     "integrity_report",
     "is_sqlite",
+    "iter_samples",
     "list_calibrations",
     "list_runs",
     "mark_interrupted_runs_aborted",

@@ -8,6 +8,7 @@ Time ranges are inclusive at both ends: ``t_start_s <= t_s <= t_end_s``. Rows co
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from datetime import datetime
 from typing import Any
 
@@ -42,6 +43,15 @@ def _select(engine: Engine, table: Any, columns: tuple[str, ...], where: list[An
     """Rows of ``table`` meeting ``where`` and the run / time-range filters, ordered by ``t_s``
     then id (``order`` "asc" oldest first, "desc" newest first), one page; the common
     arguments are validated here."""
+    query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset, order)
+    with engine.connect() as conn:
+        return [{c: _jsonable(row[i]) for i, c in enumerate(columns)}
+                for row in conn.execute(query)]
+
+
+def _query(table: Any, columns: tuple[str, ...], where: list[Any], run_id: int | None,
+           t_start_s: float | None, t_end_s: float | None, limit: int, offset: int,
+           order: str = "asc") -> Any:
     run_id = v.optional_id("run_id", run_id)
     start, end = v.time_range(t_start_s, t_end_s)
     limit, offset = v.paging(limit, offset)
@@ -53,11 +63,33 @@ def _select(engine: Engine, table: Any, columns: tuple[str, ...], where: list[An
         where.append(table.t_s <= end)
     order = v.choice("order", order, ORDERS)
     keys = (table.t_s, table.id) if order == "asc" else (table.t_s.desc(), table.id.desc())
-    query = (select(*[getattr(table, c) for c in columns]).where(*where)
-             .order_by(*keys).limit(limit).offset(offset))
-    with engine.connect() as conn:
-        return [{c: _jsonable(row[i]) for i, c in enumerate(columns)}
-                for row in conn.execute(query)]
+    return (select(*[getattr(table, c) for c in columns]).where(*where)
+            .order_by(*keys).limit(limit).offset(offset))
+
+
+def iter_samples(engine: Engine, kind: str, run_id: int | None = None,
+                 camera_id: str | None = None, t_start_s: float | None = None,
+                 t_end_s: float | None = None, limit: int = 1000, offset: int = 0,
+                 chunk: int = 500) -> Iterator[list[dict[str, Any]]]:
+    """:func:`samples`, ``chunk`` rows at a time, read as they are sent (a response streams
+    them: memory stays one chunk, whatever the page size). Arguments are validated before the
+    first chunk is asked for (ValueError at the call, not mid-stream)."""
+    columns = sample_columns(kind)
+    table = CameraSample if kind == "camera" else LightSample
+    where = []
+    if camera_id is not None:
+        if kind != "camera":
+            raise ValueError("camera_id: light samples have no camera; drop the filter")
+        where.append(CameraSample.camera_id == v.text_field("camera_id", camera_id))
+    query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset)
+
+    def chunks() -> Iterator[list[dict[str, Any]]]:
+        with engine.connect() as conn:
+            result = conn.execution_options(stream_results=True).execute(query)
+            for part in result.partitions(chunk):
+                yield [{c: _jsonable(row[i]) for i, c in enumerate(columns)} for row in part]
+
+    return chunks()
 
 
 def samples(engine: Engine, kind: str, run_id: int | None = None, camera_id: str | None = None,

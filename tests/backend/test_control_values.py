@@ -220,3 +220,22 @@ def test_a_state_the_worker_refuses_shows_in_status_and_ready_and_a_restart_fall
     wait_for(lambda: service.control_rejected is None, timeout_s=10, what="the state applied")
     wait_for(lambda: client.get("/api/v1/ready").status_code == 200, timeout_s=10,
              what="ready again")
+
+
+def test_status_messages_carry_no_response_curve():
+    from controllers.crf import ResponseCurve
+
+    curve = ResponseCurve.gamma(2.2).to_json()
+    state = updated_state(ControlState(), {"mode": "bracketing", "params": {"response": curve}},
+                          CAMERAS)
+    hub = TelemetryHub()
+    encoder = ws.Encoder(hub)
+    got: list = []
+    encoder.subscribe(got.append)
+    hub.publish([LoopStatus(1.0, cycle=7, mode="bracketing", control=state.model_dump())])
+    [(_topic, _cam, text)] = got[0]
+    assert len(curve) > 2000 and len(text) < 1000, len(text)
+    control = _strict(text)["control"]
+    assert control["mode"] == "bracketing"
+    assert control["params"]["bracketing"]["response"] == (
+        f"<{len(curve)} characters: GET /api/v1/control>")

@@ -22,8 +22,10 @@ from fastapi.testclient import TestClient
 from pydantic import ValidationError
 from starlette.websockets import WebSocketDisconnect
 
+from backend import storage
 from backend.api.app import create_app
 from backend.api.guard import HEAVY_READS, STATE_BURST, Guard, host_of, origin_allowed
+from backend.api.routes_runs import MAX_SAMPLES_PAGE
 from backend.service import Service
 from backend.settings import Settings, token_bits
 from tests.backend.service_fixture import free_port, small_rig, wait_for
@@ -287,3 +289,27 @@ def test_a_50_mb_body_without_a_token_is_refused_before_it_is_read(tmp_path):
         server.should_exit = True
         thread.join(10)
         service.close()
+
+
+def test_samples_pages_are_bounded_and_streamed(loopback):
+    service = loopback.app.state.service
+    for i in range(1200):
+        service.writer.put_row(storage.CameraSample, {
+            "run_id": None, "t_s": 1000.0 + i / 30, "camera_id": "cam0", "sequence": i,
+            "brightness": 64.0, "exposure_us": 1000.0, "gain_db": 0.0, "metric": 0.5,
+            "weight": None, "standard": True, "bracket_level": None})
+    assert service.writer.flush()
+    too_many = loopback.get("/api/v1/samples", params={"limit": MAX_SAMPLES_PAGE + 1})
+    assert too_many.status_code == 422 and too_many.json()["detail"][0]["loc"] == [
+        "query", "limit"]
+    params = {"t_start_s": 1000.0, "limit": 1100, "offset": 50}
+    page = loopback.get("/api/v1/samples", params=params)
+    assert page.status_code == 200 and "content-length" not in page.headers  # streamed
+    assert page.json() == storage.samples(service.engine, "camera", **params)
+    assert len(page.json()) == 1100 and page.json()[0]["sequence"] == 50
+    csv_page = loopback.get("/api/v1/samples", params={**params, "format": "csv"})
+    assert csv_page.text == storage.samples_csv(service.engine, "camera", **params)
+    empty = loopback.get("/api/v1/samples", params={"t_start_s": 5e9})
+    assert empty.json() == []
+    nan = loopback.get("/api/v1/samples", params={"t_start_s": "NaN"})
+    assert nan.status_code == 422 and nan.json()["detail"][0]["loc"] == ["query", "t_start_s"]

@@ -179,14 +179,15 @@ def test_json_export_matches_the_query(filled: tuple[Engine, int]) -> None:
 
 def test_events_filters_and_csv(filled: tuple[Engine, int]) -> None:
     engine, run_id = filled
-    assert [e["kind"] for e in events(engine, run_id=run_id)] == [
+    assert [e["kind"] for e in events(engine, run_id=run_id, order="asc")] == [
         "run-start", "camera-offline", "worker-restart"]
     assert [e["kind"] for e in events(engine, level="error")] == ["worker-restart"]
     assert events(engine, kind="camera-offline")[0]["data"] == {"t": 0.5}
-    assert [e["t_s"] for e in events(engine, t_start_s=0.2, t_end_s=0.9)] == [0.5, 0.9]
+    assert [e["t_s"] for e in events(engine, t_start_s=0.2, t_end_s=0.9,
+                                             order="asc")] == [0.5, 0.9]
     with pytest.raises(ValueError, match=r"^level:"):
         events(engine, level="debug")
-    rows = list(csv.reader(io.StringIO(events_csv(engine, run_id=run_id, limit=1))))
+    rows = list(csv.reader(io.StringIO(events_csv(engine, run_id=run_id, limit=1, order="asc"))))
     assert rows[1][rows[0].index("data")] == '{"t":0.1}'
 
 
