@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+import os
+import secrets
 import socket
 import sys
 from pathlib import Path
@@ -11,7 +13,7 @@ from pydantic import ValidationError
 
 from backend.instance_lock import InstanceLock, InstanceLocked
 from backend.rig import RigConfig, RigFileError, default_rig, load_rig
-from backend.settings import Settings
+from backend.settings import GENERATE, Settings
 from backend.storage.errors import DatabaseUnavailable
 
 log = logging.getLogger("lightwell")
@@ -30,7 +32,11 @@ def load_settings(**overrides: object) -> Settings:
 def run_server(host: str | None = None, port: int | None = None,
                rig_file: str | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    settings = load_settings(host=host, port=port, rig=Path(rig_file) if rig_file else None)
+    generated = None
+    if os.environ.get("LIGHTWELL_API_TOKEN", "").strip() == GENERATE:
+        generated = secrets.token_urlsafe(32)  # 256 bits, for this start only
+    settings = load_settings(host=host, port=port, rig=Path(rig_file) if rig_file else None,
+                             api_token=generated)
     if not settings.loopback and settings.api_token is None:
         print("error: refusing to serve on a non-loopback address without LIGHTWELL_API_TOKEN",
               file=sys.stderr)
@@ -70,6 +76,9 @@ def run_server(host: str | None = None, port: int | None = None,
 
         attach_dashboard(app, service)
     base = f"http://{settings.host}:{settings.port}"
+    if generated is not None:  # printed once, here; never logged
+        print(f"API token for this start (LIGHTWELL_API_TOKEN=generate): {generated}\n"
+              f"  dashboard: {base}/?token={generated}", flush=True)
     print(f"Lightwell on rig '{rig.name}' ({len(rig.cameras)} cameras)\n"
           f"  dashboard: {base}/\n  REST API:  {base}/api/v1/status  (OpenAPI: {base}/docs)",
           flush=True)

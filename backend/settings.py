@@ -13,6 +13,7 @@ from pydantic import AliasChoices, Field, SecretStr, field_validator, model_vali
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 MIN_TOKEN_BITS = 128
+GENERATE = "generate"  # LIGHTWELL_API_TOKEN=generate: `lightwell serve` makes one per start
 _CLASSES = (string.ascii_lowercase, string.ascii_uppercase, string.digits, "-_",
             "".join(c for c in string.punctuation if c not in "-_"))
 

@@ -313,3 +313,28 @@ def test_samples_pages_are_bounded_and_streamed(loopback):
     assert empty.json() == []
     nan = loopback.get("/api/v1/samples", params={"t_start_s": "NaN"})
     assert nan.status_code == 422 and nan.json()["detail"][0]["loc"] == ["query", "t_start_s"]
+
+
+def test_serve_can_generate_a_token_for_each_start_printed_once(tmp_path):
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("LIGHTWELL_")}
+    env.update(LIGHTWELL_DATA_DIR=str(tmp_path / "d"), LIGHTWELL_API_TOKEN="generate",
+               LIGHTWELL_PORT=str(port), LIGHTWELL_DASHBOARD="false")
+    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("API token for this start"), line
+        token = line.rsplit(" ", 1)[1].strip()
+        assert token_bits(token) >= 128
+        base = f"http://127.0.0.1:{port}/api/v1"
+        wait_for(lambda: httpx.get(f"{base}/health", timeout=2).status_code == 200
+                 if proc.poll() is None else pytest.fail("serve exited"), timeout_s=90,
+                 what="the service to answer")
+        assert httpx.get(f"{base}/status").status_code == 401  # even on loopback
+        assert httpx.get(f"{base}/status", headers={"Authorization": f"Bearer {token}"}
+                         ).status_code == 200
+    finally:
+        proc.terminate()
+        out, err = proc.communicate(timeout=30)
+    assert token not in out + err  # printed that once, never logged
