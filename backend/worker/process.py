@@ -33,6 +33,7 @@ from backend.loop.motion_rig import motion_watch_for
 from backend.rig import RigConfig, open_rig
 from backend.telemetry import Event
 from backend.worker.channel import Outbox
+from backend.worker.priority import Priority, raise_priority
 from controllers.motion_blur import Motion
 from controllers.types import CameraSettings
 from controllers.vignette import VignetteModel
@@ -91,12 +92,14 @@ def worker_main(
     telemetry_q: Any,
     command_q: Any,
     heartbeat: Any,
+    priority: Priority | None = None,
 ) -> None:
-    """Entry point of the worker process (module-level so ``spawn`` can import it)."""
+    """The worker process's body (started through :mod:`backend.worker.entry`, which raises
+    the priority before importing this module and passes it as ``priority``)."""
     from backend.runtime import single_threaded_blas
-    from backend.worker.priority import raise_priority
 
-    priority = raise_priority()  # first: every thread made from here on inherits it
+    if priority is None:  # before any thread is made: each inherits it
+        priority = raise_priority()
     single_threaded_blas()
     parent_pid = os.getppid()
     stopping = {"now": False}

@@ -24,7 +24,7 @@ from backend.control_state import ControlState
 from backend.rig import RigConfig
 from backend.telemetry import CameraSample, Event, Telemetry
 from backend.worker.channel import WorkerTelemetry
-from backend.worker.process import worker_main
+from backend.worker.entry import worker_entry
 
 log = logging.getLogger(__name__)
 
@@ -83,7 +83,7 @@ class Supervisor:
         telemetry = self._ctx.Queue(maxsize=256)
         args = (self.rig.model_dump_json(), self.state.model_dump_json(),
                 json.dumps(self.last_settings), telemetry, self._commands, self._heartbeat)
-        self.process = self._ctx.Process(target=worker_main, args=args, name="lightwell-worker")
+        self.process = self._ctx.Process(target=worker_entry, args=args, name="lightwell-worker")
         self.process.start()
         self._telemetry = WorkerTelemetry(telemetry)
         for command in self._sticky.values():
