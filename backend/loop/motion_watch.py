@@ -88,9 +88,12 @@ class MotionWatch:
         self._fields: dict[str, FlowField] = {}
         self._flow: dict[str, FlowEstimator] = {}
         self._handed: float | None = None  # motion_cap_us last handed to the controller
+        self._given_px_s: dict[str, float] = {}  # each camera's image speed under self.given
 
     # -- inputs ------------------------------------------------------------------------------
     def give(self, motion: Motion, now_s: float) -> None:
+        if motion != self.given:
+            self._given_px_s.clear()
         self.given, self.given_at_s = motion, float(now_s)
 
     def observe(self, observations: Mapping[str, Observation], raw_sizes: Mapping[str, tuple],
@@ -118,7 +121,10 @@ class MotionWatch:
         for cam_id in sorted(set(self._fields) | set(self._flow)):
             given = None
             if self.given is not None and cam_id in self._fields:
-                given = self._fields[cam_id].image_speed_px_s(self.given)
+                given = self._given_px_s.get(cam_id)
+                if given is None:  # a median over the image: once per motion, not per cycle
+                    given = self._given_px_s[cam_id] = self._fields[cam_id].image_speed_px_s(
+                        self.given)
             est = self._flow.get(cam_id)
             estimated = None
             if est is not None and est.last_time_s is not None \

@@ -37,9 +37,9 @@ TARGET = 64.0
 # independently (analytic motion field on float64 rays; projected finite steps on the
 # renderer's float32 rays): they agree to 2e-7, measured; 1e-6 is that rounding, no more
 MODEL_AGREEMENT = 1e-6
-# the flow estimate over the true image speed, measured 0.81 .. 1.4 on these cameras: corners
-# are found where the LED lights the texture, the near floor more than the dim far wall, so
-# the median of the tracks leans to the faster, nearer parts of the image
+# the flow estimate over the true image speed, measured 1.10 .. 1.45 on these cameras (open
+# loop, below): corners are found where the LED lights the texture, the near floor more than
+# the dim far wall, so the median of the tracks leans to the faster, nearer parts of the image
 FLOW_FACTOR = 1.6
 
 
@@ -90,8 +90,8 @@ def test_blur_stays_within_max_blur_after_each_speed_change(run, t0, t1, speed):
     if speed > 0.5:  # the cap binds: the exposure sits at it, the blur at the most allowed
         assert blur.min() >= 0.8 * MAX_BLUR_PX, (speed, blur.min())
         assert all(r["source"] == "given" for r in w)
-    else:
-        assert all(r["exposure_us"] <= 6000.0 for r in w)
+    else:  # the cap (≈ 6.3 ms) is above the configured 6000 µs: the exposure is not cut
+        assert np.median([r["exposure_us"] for r in w]) == 6000.0
 
 
 @pytest.mark.parametrize(("t0", "t1"), [(2.0, 3.0), (5.5, 9.0), (11.0, 16.0)])
