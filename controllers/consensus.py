@@ -28,6 +28,30 @@ Algorithm 1 of seed 000, with these readings of what the paper leaves open:
   exposure cap at minimum gain for exposure → light → gain. The light therefore rises only when
   the cameras are out of budget, and falls (to 0 in a well-lit scene, Table II) while they have
   budget left. At the fixed point the camera sits at e_ref with X̃ = T: the least duty.
+* **What the paper leaves to real cameras** (issue 14). Each camera has a light model
+  (:mod:`controllers.light_model`), fitted online on its own frames — brightness, exposure value
+  and the duty that lit the frame (``Observation.duty``, the light's status over the exposure
+  window) — as X̃ = c·(e·L(d))^κ with L(d) = A + B·max(d − d₀, 0):
+
+  - *Authority* (``light_authority``): a master whose frame, carried by its model to e_ref and
+    ``max_duty``, stays short of (1 − margin)·T under every fit its frames allow is out of the
+    LED's reach and left out of line 15 (max, or Eq. 7's weights renormalised over the others);
+    it is taken back once even the least its fits allow reaches T. One master looking where the
+    LED does not reach no longer drives the duty to 1 (all of them out of reach: all count).
+  - *Need* : L_j goes no further from the frame's duty than d*_j, the duty at which master j's
+    model says it reaches T at e_ref. Eq. 5's k_l fixes the duty per level of error, but the
+    levels a duty step buys vary tenfold between conduits; past d* the step overshoots and, with
+    the LED's delay, the paper-literal levels error limit-cycled.
+  - *Feed-forward* (``light_feedforward``): every exposure step (Eq. 5) is less the change of
+    light its model predicts for the frames it will reach, log2(L(d_next) / L(d_frame)), so the
+    exposure loops no longer fight the light at start-up.
+  - *Timing* (``align_light``): the cycles from a command to the frame that shows it, for the
+    settings and for the duty, are measured from the frames' metadata
+    (:mod:`controllers.actuation`); a duty decision is held back by their difference so that it
+    lands on the frame its feed-forward does.
+  - *Caution*: while a camera has not yet shown the LED's effect the duty rises by at most
+    ``probe_step_stops`` of (d + floor) a cycle, and a step is shortened (to half at most) until
+    the models of the cameras near T predict its effect within ``max_ff_spread_stops``.
 * **Robustness.** Cameras may be missing from a step; weights are renormalised over the masters
   present (all present cameras when no master is); a camera silent for ``stale_after_s`` has its
   PIDs reset when it returns; saturated (all-255) and black (all-0) frames give bounded steps
