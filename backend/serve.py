@@ -12,9 +12,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from backend.instance_lock import InstanceLock, InstanceLocked
-from backend.rig import RigConfig, RigFileError, default_rig, load_rig
 from backend.settings import GENERATE, Settings
-from backend.storage.errors import DatabaseUnavailable
 
 log = logging.getLogger("lightwell")
 
@@ -41,15 +39,19 @@ def run_server(host: str | None = None, port: int | None = None,
         print("error: refusing to serve on a non-loopback address without LIGHTWELL_API_TOKEN",
               file=sys.stderr)
         return 2
-    try:
-        rig: RigConfig = load_rig(settings.rig) if settings.rig else default_rig()
-    except RigFileError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    try:
+    try:  # first of all: a second instance must leave at once, touching nothing
         lock = InstanceLock(settings.data_dir)
     except InstanceLocked as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    from backend.rig import RigFileError, default_rig, load_rig  # imports the controllers
+    from backend.storage.errors import DatabaseUnavailable  # and SQLAlchemy
+
+    try:
+        rig = load_rig(settings.rig) if settings.rig else default_rig()
+    except RigFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        lock.release()
         return 2
     try:
         sock = bind_port(settings.host, settings.port)

@@ -144,7 +144,8 @@ def test_the_lock_is_released_when_its_holder_is_killed(tmp_path):
 
 
 def _interpreter_start_s() -> float:
-    """What starting Python and importing the CLI costs here (the 2 s budget is Lightwell's)."""
+    """What starting Python and importing the command and its settings costs on this machine
+    now (the 2 s budget is for what Lightwell does after that: it takes the lock first)."""
     started = time.monotonic()
-    subprocess.run([sys.executable, "-c", "import backend.cli"], check=True)
+    subprocess.run([sys.executable, "-c", "import backend.cli, backend.serve"], check=True)
     return time.monotonic() - started
