@@ -26,7 +26,9 @@ fraction at or below a bound — a different objective from Eq. 1's, so off by d
 seed's synthetic metrics are corrected by the real seed above it (``cross_correct``,
 :func:`controllers.bracket_fit.cross_corrected`), so that a response curve that is off (a
 default gamma on another camera, a calibrated curve's extrapolated toe) does not walk the
-exposure away bracket after bracket.
+exposure away bracket after bracket; earlier brackets' frames join the fit as real samples
+(``history_brackets``), and a step that reverses the last one goes only part of the way back
+(``reversal_damping``): two brackets that disagree bracket the optimum.
 After a change, control waits until every seed was exposed for the new bracket (or for
 ``2·len(pattern)`` frames, for cameras that never report the commanded settings exactly): the
 paper's "a full bracketing to understand the scene", and no fit on a half-old bracket that
@@ -103,6 +105,9 @@ class BracketingParams(BaseModel):
     informative_fraction: float | None = Field(
         0.5, gt=0.0, le=1.0, description="a seed with fewer unclipped pixels than this carries "
         "no information; None: every seed is used as the paper does")
+    reversal_damping: float = Field(
+        0.5, gt=0.0, le=1.0, description="a step that reverses the last one is scaled by this "
+        "in ln exposure: the optimum lies between the two brackets (ours); 1: the paper")
     history_brackets: int = Field(
         3, ge=0, le=16, description="frames of this many earlier brackets join the fit as real "
         "samples until the scene changes (ours); 0: the latest frame of each level only")
@@ -142,6 +147,7 @@ class _CameraState:
         self.history: list[Seed] = []  # earlier brackets' frames, newest first (real only)
         self.generation = 0  # counts changes of e_std; commands are tagged with it
         self.fitted = -1  # the generation whose whole bracket was last fitted
+        self.last_step = 0.0  # ln of the last change of e_std (0: none since the scene changed)
         self.fresh: dict[str, bool] = {}  # per level: the seed was exposed for this e_std
         self.frames_since_change = 0
         self.reference: float | None = None  # first standard brightness at this e_std
@@ -228,6 +234,7 @@ class BracketingController(Controller):
                 state.seeds.clear()  # older seeds saw another scene: they would mislead the GP
                 state.history.clear()
                 state.fresh.clear()
+                state.last_step = 0.0
                 state.seeds_stale = True
             state.seeds[level] = seed
             state.fresh[level] = fresh
@@ -271,10 +278,14 @@ class BracketingController(Controller):
 
     def _scene_changed(self, previous: Seed | None, seed: Seed) -> bool:
         """Does ``seed`` contradict the previous frame of its level? The darker of the two is
-        synthesised to the other's exposure (Eq. 4 upward, where saturated pixels stay exact)."""
+        synthesised to the other's exposure (Eq. 4 upward, where saturated pixels stay exact),
+        when they are at most μ apart (further apart, the next bracket replaces every seed
+        before it is fitted anyway)."""
         if previous is None or previous.image.shape != seed.image.shape:
             return False
         low, high = sorted((previous, seed), key=lambda s: s.exposure_value_us)
+        if high.exposure_value_us > self.params.ratio_mu * low.exposure_value_us * (1 + 1e-9):
+            return False  # beyond Eq. 6's valid range a miss says more about the curve
         lut = synthesis_luts(self._curve, low.exposure_value_us, [high.exposure_value_us])
         predicted = float(cv2.LUT(low.image, lut[0]).mean())
         observed = float(high.image.mean())
@@ -317,14 +328,22 @@ class BracketingController(Controller):
                         prm.downsample_to, clip=self._clip_rule(),
                         cross_correct=prm.cross_correct)
 
-    def _apply_choice(self, states: list[_CameraState], chosen_us: float) -> None:
+    def _apply_choice(self, states: list[_CameraState], chosen_us: float,
+                      rule: str = "gp") -> None:
         prm, plan = self.params, self._plan()
         value = min(max(chosen_us, plan.min_value_us), plan.max_value_us)
         for state in states:
             state.seeds_stale = False
             state.fitted = state.generation
-            if abs(value / state.e_std - 1.0) > prm.ratio_threshold:  # ratio criterion
-                state.changed(value, prm.history_brackets)  # and a new reference with it
+            step = math.log(value / state.e_std)
+            if rule.startswith("gp") and step * state.last_step < 0:
+                # this bracket undoes the last one's step: the optimum lies between the two
+                # standard exposures, so only part of the way back (ours; 1 = the paper)
+                step *= prm.reversal_damping
+            target = state.e_std * math.exp(step)
+            if abs(target / state.e_std - 1.0) > prm.ratio_threshold:  # ratio criterion
+                state.changed(target, prm.history_brackets)  # and a new reference with it
+                state.last_step = step
         if prm.light and self.config.has_light:
             top, duty = plan.max_value_us, self._duty
             if chosen_us >= top * 0.999:
@@ -342,7 +361,7 @@ class BracketingController(Controller):
             return
         fit = self._fit(self._fit_seeds(state))
         self.last_fit[cam_id] = fit
-        self._apply_choice([state], fit.chosen_us)
+        self._apply_choice([state], fit.chosen_us, fit.rule)
 
     def _control_shared(self, masters: list[str]) -> None:
         master_states = [self._states[c] for c in masters]
@@ -352,4 +371,4 @@ class BracketingController(Controller):
         seeds = [seed for s in master_states for seed in self._fit_seeds(s)]
         fit = self._fit(seeds)
         self.last_fit["shared"] = fit
-        self._apply_choice(list(self._states.values()), fit.chosen_us)
+        self._apply_choice(list(self._states.values()), fit.chosen_us, fit.rule)
