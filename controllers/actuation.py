@@ -17,6 +17,11 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numpy as np
+
+ESTIMATE_EVERY = 3
+"""Cycles between two estimates once the delay has been measured."""
+
 
 class LagEstimator:
     """Delay in cycles between a command sequence and what the frames show of it."""
@@ -32,6 +37,7 @@ class LagEstimator:
         self._commanded: deque[float | None] = deque(maxlen=window + max_lag)
         self._shown: deque[float | None] = deque(maxlen=window + max_lag)
         self.measured = False
+        self._cycles = 0
 
     def reset(self) -> None:
         self._commanded.clear()
@@ -43,24 +49,27 @@ class LagEstimator:
         self._shown.append(shown if shown is None or math.isfinite(shown) else None)
         self._commanded.append(commanded if commanded is None or math.isfinite(commanded)
                                else None)
-        self._estimate()
+        self._cycles += 1
+        # every cycle until measured; then now and then (a delay does not change frame to frame)
+        if not self.measured or self._cycles % ESTIMATE_EVERY == 0:
+            self._estimate()
         return self.lag
 
     def _estimate(self) -> None:
         n = len(self._shown)
+        if n < 5:
+            return
+        shown = np.array([np.nan if v is None else v for v in self._shown])
+        commanded = np.array([np.nan if v is None else v for v in self._commanded])
         costs = []
         for lag in range(1, self.max_lag + 1):
-            errors, moved_lo, moved_hi = [], math.inf, -math.inf
-            for k in range(max(lag, n - self.window), n):
-                s, c = self._shown[k], self._commanded[k - lag]
-                if s is None or c is None:
-                    continue
-                errors.append(abs(s - c))
-                moved_lo, moved_hi = min(moved_lo, c), max(moved_hi, c)
-            if len(errors) < 4 or moved_hi - moved_lo < self.min_change:
+            k0 = max(lag, n - self.window)
+            s, c = shown[k0:], commanded[k0 - lag:n - lag]
+            both = np.isfinite(s) & np.isfinite(c)
+            if np.count_nonzero(both) < 4 or np.ptp(c[both]) < self.min_change:
                 return  # too little, or a steady command: every lag fits it
-            costs.append(sum(errors) / len(errors))
-        best = min(range(len(costs)), key=costs.__getitem__)
+            costs.append(float(np.mean(np.abs(s[both] - c[both]))))
+        best = int(np.argmin(costs))
         others = [c for i, c in enumerate(costs) if i != best]
         if others and costs[best] < 0.5 * min(others):
             self.lag = best + 1

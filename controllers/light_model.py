@@ -51,6 +51,8 @@ DEAD_ZONE_GRID = np.linspace(0.0, 0.15, 16)
 DUTY_CELL = 0.005
 LOG_EXPOSURE_CELL = 0.05
 """Frames closer than this in duty and in log exposure (≈ 0.07 stop) share one sample."""
+REFIT_EVERY = 10
+"""Frames between two fits while they fall on operating points already sampled."""
 NOISE_FLOOR_LOG = 0.01
 """Least noise assumed on log X̃ (1 %) when telling fits apart."""
 
@@ -102,15 +104,17 @@ class LightModel:
         # (duty cell, exposure cell) -> (t_s, duty, log e, log X̃), oldest first
         self._samples: dict[tuple[int, int], tuple[float, float, float, float]] = {}
         self.fit: LightFit | None = None
-        self._near: list[LightFit] = []
+        self._near = np.zeros((0, 4))  # rows (a, b, d₀, κ): the best fit and its near ones
         self._undetermined = True
+        self._since_fit = 0
         self._span = 0.0  # widest duty span fitted since the last change of scene
 
     def reset(self) -> None:
         self._samples.clear()
         self.fit = None
-        self._near = []
+        self._near = np.zeros((0, 4))
         self._undetermined = True
+        self._since_fit = 0
         self._span = 0.0
 
     def add(self, t_s: float, brightness: float, exposure_value_us: float, duty: float) -> None:
@@ -124,13 +128,17 @@ class LightModel:
         # one sample per cell of (duty, exposure): a light held steady for seconds is one
         # operating point, not hundreds that would outweigh the frames that moved it
         cell = (round(duty / DUTY_CELL), round(log_e / LOG_EXPOSURE_CELL))
-        self._samples.pop(cell, None)
+        new_cell = self._samples.pop(cell, None) is None
         self._samples[cell] = (float(t_s), float(duty), log_e, math.log(brightness))
-        for key in [k for k, v in self._samples.items() if v[0] < t_s - self.window_s]:
-            del self._samples[key]
+        while self._samples and next(iter(self._samples.values()))[0] < t_s - self.window_s:
+            del self._samples[next(iter(self._samples))]
         while len(self._samples) > self.max_samples:
             del self._samples[next(iter(self._samples))]
-        self._refit()
+        # a frame at an operating point already sampled changes little: refit now and then
+        self._since_fit += 1
+        if new_cell or self._since_fit >= REFIT_EVERY:
+            self._since_fit = 0
+            self._refit()
 
     def _refit(self) -> None:
         if len(self._samples) < self.min_samples:
@@ -179,10 +187,12 @@ class LightModel:
         if not self._replaces(fit, d, log_e, log_x):
             return
         self.fit = fit
-        self._near = [LightFit(a=float(a[p, q]), b=float(b[p, q]),
-                               dead_zone=float(DEAD_ZONE_GRID[q]), kappa=float(KAPPA_GRID[p]),
-                               duty_lo=lo, duty_hi=hi, rms_log=0.0, samples=n)
-                      for p, q in zip(*np.nonzero(near & ok), strict=True)]
+        p, q = np.nonzero(near & ok)
+        # the best fit first, then the ones the frames cannot tell from it: (a, b, d₀, κ) rows
+        self._near = np.column_stack([
+            np.concatenate([[fit.a], a[p, q]]), np.concatenate([[fit.b], b[p, q]]),
+            np.concatenate([[fit.dead_zone], DEAD_ZONE_GRID[q]]),
+            np.concatenate([[fit.kappa], KAPPA_GRID[p]])])
         self._undetermined = bool(undetermined.any())
 
     def _replaces(self, fit: LightFit, d: np.ndarray, log_e: np.ndarray,
@@ -230,9 +240,9 @@ class LightModel:
         if self.fit is None or self._undetermined:
             return 0.0, math.inf
         gain_e = to_exposure_value_us / exposure_value_us
-        values = [brightness * (gain_e * f.light(to_duty) / f.light(duty)) ** f.kappa
-                  for f in [self.fit, *self._near]]
-        return float(min(values)), float(max(values))
+        values = brightness * (gain_e * self._lights(to_duty) / self._lights(duty)) \
+            ** self._near[:, 3]
+        return float(values.min()), float(values.max())
 
     def duty_for(self, brightness: float, exposure_value_us: float, duty: float,
                  to_exposure_value_us: float, target: float) -> float | None:
@@ -255,8 +265,15 @@ class LightModel:
         is undetermined: nothing to say yet)."""
         if self.fit is None or self._undetermined:
             return 0.0
-        logs = [math.log2(f.light(duty_to) / f.light(duty_from)) for f in [self.fit, *self._near]]
-        return float(max(logs) - min(logs))
+        logs = np.log2(self._lights(duty_to) / self._lights(duty_from))
+        return float(logs.max() - logs.min())
+
+    def _lights(self, duty: float) -> np.ndarray:
+        """L(duty) under the best fit and each near one (as :meth:`LightFit.light`)."""
+        a, b, d0 = self._near[:, 0], self._near[:, 1], self._near[:, 2]
+        top = a + b * np.maximum(self.fit.duty_hi - d0, 0.0)  # type: ignore[union-attr]
+        top = np.maximum(top, a + b * np.maximum(duty - d0, 0.0))
+        return np.maximum(np.maximum(a + b * np.maximum(duty - d0, 0.0), 0.02 * top), 1e-12)
 
     def share(self, duty: float) -> float | None:
         """The LED's share of the camera's light at ``duty`` (None before a fit)."""

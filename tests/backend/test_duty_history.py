@@ -64,33 +64,32 @@ def test_bounded_and_in_time_order() -> None:
         LightStatusHistory(keep_s=0.0)
 
 
-def _late_frames_loop(transfer_s: float):
-    """dark-conduit with a latent LED; frames reach the loop ``transfer_s`` after their
-    exposure starts (readout and transfer), as the virtual clock shows by moving on."""
+def test_observation_carries_the_duty_that_lit_the_frame() -> None:
+    """The loop's observations against the simulator's own record of the light each frame saw
+    (read at the middle of its exposure). The LED has a 20 ms CAN delay and a 60 ms ramp; the
+    frames reach the loop 25 ms after their exposure began (readout and transfer: the virtual
+    clock moves on in the loop's progress hook, right after the grabs); the duty is stepped
+    0.1 → 0.6 → 0.2 (manual mode), so the status read at cycle time runs ahead of the light
+    that lit the frame by a good part of each step."""
     variant = CameraVariant(name="slow-led", led_delay_ms=20.0, led_ramp_ms=60.0)
     rig = build_rig("dark-conduit", cameras=2, resolution=(128, 88), variant=variant)
     ids = [c.camera_id for c in rig.cameras]
-    state = updated_state(ControlState(), {"mode": "pid-consensus"}, ids)
+    state = updated_state(ControlState(), {"mode": "manual", "params": {"duty": 0.1}}, ids)
 
-    def delivered() -> None:  # the loop's progress hook runs right after the grabs
-        rig.clock.advance(transfer_s)
+    def delivered() -> None:
+        rig.clock.advance(0.025)
 
     loop = ControlLoop({c.camera_id: c for c in rig.cameras}, rig.light, rig.clock, state,
                        ExposureLimits(), None, progress=delivered,
                        initial_settings={c.camera_id: c.settings_for(0) for c in rig.cameras})
-    return rig, loop
-
-
-def test_observation_carries_the_duty_that_lit_the_frame() -> None:
-    """The loop's observations against the simulator's own record of the light each frame saw
-    (read at the middle of its exposure): with the status read 25 ms after the exposure began,
-    while the LED ramps, the status at cycle time is off by up to 0.4 of a duty step."""
-    rig, loop = _late_frames_loop(transfer_s=0.025)
     cam = rig.cameras[0]
     response = rig.light.config.response
     worst_new, worst_status = 0.0, 0.0
     try:
-        for _ in range(45):
+        for k in range(40):
+            if k in (10, 25):
+                state = updated_state(state, {"params": {"duty": 0.6 if k == 10 else 0.2}}, ids)
+                loop.apply_state(state)
             rec = loop.cycle()
             obs = rec.observations[cam.camera_id]
             exposure_us = obs.settings.exposure_us
@@ -102,6 +101,7 @@ def test_observation_carries_the_duty_that_lit_the_frame() -> None:
             worst_status = max(worst_status, abs(rec.duty - true_duty))
     finally:
         loop.close()
-    assert worst_status > 0.03  # the duty moved between exposure and cycle: the case exists
-    # readings every 33 ms of a 60 ms ramp: linear between them is within a small part of it
-    assert worst_new < 0.25 * worst_status
+    assert worst_status > 0.15  # the duty moved between exposure and cycle: the case exists
+    # readings every 1/30 s of a ramp of 0.5 per 60 ms: linear between two readings is off at
+    # most where the ramp starts or ends between them, by slope × interval / 4 ≈ 0.069
+    assert worst_new <= 0.5 / 0.060 * (1 / 30) / 4 + 1e-3
