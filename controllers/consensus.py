@@ -512,7 +512,8 @@ class ConsensusController(Controller):
             self._out_of_reach.add(cam_id)
         elif least >= target:
             self._out_of_reach.discard(cam_id)
-        return {"reach": reach, "reach_least": least, "reach_most": most,
+        return {"reach": reach, "reach_least": least,
+                "reach_most": most if math.isfinite(most) else None,  # None: not known yet
                 "share": model.share(st.duty), "kappa": model.kappa}
 
     def _light_pid_update(self, cam_id: str, x_hat: float, duty_obs: float, now_s: float) -> float:
