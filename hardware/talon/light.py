@@ -4,7 +4,8 @@ Seed 000, Sec. V-A: the LED bar is driven 0..24 V by the Talon's 15 kHz PWM, set
 [0, 1]. This backend keeps two python-can periodic tasks running — the global enable frame and the
 Control_3 PercentOutput demand (layouts in :mod:`hardware.talon.frames`) — and a reader thread
 that decodes the Talon's status frames, so ``set_duty`` and ``status`` do not wait on the bus
-(``status`` waits at most ``5 × status_poll_s`` once, when a silence has yet to be confirmed).
+(``status`` waits for the reader once, at most ``status_timeout_s``, when a silence has yet to
+be confirmed).
 
 Fail-safe by construction: the Talon neutralises its output 100 ms after the last enable frame, and
 the enable frames come from this process's threads, so if the process stops or crashes the LED goes
@@ -117,6 +118,7 @@ class _StatusReader:
         now = clock()
         self._seen = _Seen({}, now, now, now)
         self.pauses = 0  # gaps of more than max_gap_s in the reading
+        self.last_error: str | None = None  # the last error reading the bus raised
         self._stop = threading.Event()
         self._errors: set[str] = set()
         self._thread = threading.Thread(target=self._run, name="talon-status", daemon=True)
@@ -128,7 +130,9 @@ class _StatusReader:
         while not self._stop.is_set():
             try:
                 msg = self._bus.recv(wait_s)
+                decoded = frames.decode(msg) if msg is not None else None
             except Exception as exc:  # python-can raises several types; log each kind once
+                self.last_error = f"{type(exc).__name__}: {exc}"
                 if str(exc) not in self._errors:
                     self._errors.add(str(exc))
                     log.warning("CAN receive error on the Talon SRX bus: %s", exc)
@@ -137,7 +141,6 @@ class _StatusReader:
             real_s, now = time.monotonic(), self._clock()
             paused = real_s - looked > wait_s + self._max_gap_s
             looked = real_s
-            decoded = frames.decode(msg) if msg is not None else None
             with self._cond:
                 seen = self._seen
                 seen.polled_s = now
@@ -251,10 +254,12 @@ class TalonSrxLight(Light):
         seen = self._reader.snapshot()
         now = self._clock()
         if (now - seen.last_status_s() > p.status_timeout_s
-                and seen.silence_s() <= p.status_timeout_s):
+                and seen.silence_s() <= p.status_timeout_s
+                and now - seen.polled_s <= p.reader_timeout_s):
             # late on this thread's clock but not (yet) a silence the reader watched: let it
-            # take what is queued and look again (at once, unless it was kept from running)
-            seen = self._reader.wait_until_read(seen, 5 * p.status_poll_s)
+            # take what is queued and look again (at once, unless it was kept from running:
+            # then this wait, which frees the GIL, is what lets it run)
+            seen = self._reader.wait_until_read(seen, p.status_timeout_s)
             now = self._clock()
         silence_s = seen.silence_s()
         if silence_s > p.status_timeout_s:
@@ -269,8 +274,10 @@ class TalonSrxLight(Light):
             return LightStatus(
                 duty=self._duty,
                 fault=(
-                    f"the status reader of Talon SRX {p.device_id} has not run for "
+                    f"the status reader of Talon SRX {p.device_id} has not read the bus for "
                     f"{now - seen.polled_s:.2f} s (timeout {p.reader_timeout_s} s)"
+                    + (f"; last error {self._reader.last_error}" if self._reader.last_error
+                       else "")
                 ),
             )
         return self._status_from(seen)

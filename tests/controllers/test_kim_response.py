@@ -37,10 +37,11 @@ def _expected(curve: ResponseCurve) -> float:
 
 
 def test_kim_synthesises_with_the_calibrated_response():
+    # rel 1e-6: the metric computes in float32
     with_calibration = _first_synthetic_score({"response": LINEAR.to_json()})
-    assert with_calibration == pytest.approx(_expected(LINEAR), rel=1e-6)  # float32 inside the metric
+    assert with_calibration == pytest.approx(_expected(LINEAR), rel=1e-6)
     default = _first_synthetic_score({})
-    assert default == pytest.approx(_expected(ResponseCurve.gamma(2.2)), rel=1e-6)  # float32 inside the metric
+    assert default == pytest.approx(_expected(ResponseCurve.gamma(2.2)), rel=1e-6)
     assert abs(with_calibration - default) > 0.01  # the curve makes a difference here
 
 

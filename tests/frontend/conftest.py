@@ -1,9 +1,13 @@
 """Fixtures: a service on a small simulated rig, the dashboard, the API app served by uvicorn on
-127.0.0.1 in a thread, and headless Debian Chromium through Playwright (no browser download)."""
+127.0.0.1 in a thread, and headless Debian Chromium through Playwright (no browser download).
+
+Screenshots go to ``artifacts/frontend/`` (git-ignored) only: no test writes a tracked file."""
 
 from __future__ import annotations
 
+import hashlib
 import os
+import subprocess
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -16,15 +20,13 @@ from backend.bench.loadgen import free_port
 from backend.rig import default_rig
 from backend.service import Service
 from backend.settings import Settings
+from frontend.screenshot import CHROMIUM, CHROMIUM_ARGS, NO_RENDERER_NAME
 from tests import waiting
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                 "--no-first-run", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync",
-                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 TOKEN = "frontend-test-token-of-the-dashboard-browser-tests"
-ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "frontend"
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = REPO / "artifacts" / "frontend"
+DOCS = REPO / "docs"
 
 
 def wait_for(cond: Callable[[], Any], timeout_s: float = 20.0, what: str = "condition") -> Any:
@@ -56,6 +58,21 @@ class ServedApp:
     def stop(self) -> None:
         self.server.should_exit = True
         self.thread.join(timeout=10.0)
+
+
+def docs_state() -> tuple[str, dict[str, str]]:
+    """``git status --porcelain docs/`` and every docs file's SHA-256: what no test may change
+    (the README's screenshot is written by ``python -m frontend.screenshot`` only)."""
+    status = subprocess.run(["git", "status", "--porcelain", "--", "docs/"], cwd=REPO,
+                            capture_output=True, text=True, check=True).stdout
+    digests = {str(p.relative_to(REPO)): hashlib.sha256(p.read_bytes()).hexdigest()
+               for p in sorted(DOCS.rglob("*")) if p.is_file()}
+    return status, digests
+
+
+@pytest.fixture(scope="session")
+def docs_at_start() -> tuple[str, dict[str, str]]:
+    return docs_state()
 
 
 @pytest.fixture(scope="module")
@@ -103,5 +120,8 @@ def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
         context = pw.chromium.launch_persistent_context(
             str(profile), executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
             viewport={"width": 1600, "height": 1000})
+        # no "Software WebGL rendering detected" notice over the panels (a machine without a
+        # GPU, not the dashboard; see frontend/screenshot.py): WebGL itself is unchanged
+        context.add_init_script(NO_RENDERER_NAME)
         yield context
         context.close()

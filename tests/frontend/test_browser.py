@@ -1,30 +1,29 @@
 """The dashboard in headless Debian Chromium (Playwright, executable_path=/usr/bin/chromium):
-through the relay with the token, thumbnails and plots arrive, the target slider and the mode
-dropdown change the backend, a REST change moves the slider; screenshots are saved."""
+through the relay with the token, thumbnails and plots arrive, captions read exposure in ms,
+the target slider and the mode dropdown change the backend, the target is disabled in bracketing
+with its reason, a REST change moves the slider, a run is listed by its name; screenshots go to
+artifacts/frontend/ and no tracked file changes."""
 
 from __future__ import annotations
 
-import shutil
+import re
 import time
-from pathlib import Path
+from collections import Counter
 from typing import Any
 
 import httpx
 import pytest
 
 from backend.service import Service
-from tests.frontend.conftest import ARTIFACTS, TOKEN, ServedApp, wait_for
+from backend.telemetry import Thumbnail
+from frontend.panel_gp import X_LABEL
+from frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
+from tests.frontend.conftest import ARTIFACTS, TOKEN, ServedApp, docs_state, wait_for
 
-DOCS_SHOT = Path(__file__).resolve().parents[2] / "docs" / "dashboard.png"
+CAMERAS = ("cam0", "cam1", "cam2", "cam3")
+RUN_NAME = "north-wall-A7"
 TARGET_SLIDER = '[role=slider][aria-valuemax="254"]'
 
-PLOTS_WITH_DATA = """() => {
-  const reg = (window.__viserTestpoints || {}).uplots || {};
-  return Object.values(reg).filter(({chart}) => chart.data.length > 1 &&
-    chart.data[0].length > 10 && Array.from(chart.data[1]).some(Number.isFinite)).length;
-}"""
-THUMBS_SHOWN = """() => Array.from(document.querySelectorAll('img[src^="blob:"]'))
-  .filter(i => i.complete && i.naturalWidth > 0).length"""
 THUMB_CHANGES = """(ms) => new Promise(resolve => {
   const imgs = Array.from(document.querySelectorAll('img[src^="blob:"]'));
   const last = imgs.map(i => i.src), counts = imgs.map(() => 0);
@@ -35,13 +34,18 @@ THUMB_CHANGES = """(ms) => new Promise(resolve => {
 
 
 @pytest.fixture(scope="module")
-def page(browser: Any, served: ServedApp) -> Any:
+def page(browser: Any, served: ServedApp, docs_at_start: Any) -> Any:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     pg = browser.new_page()
-    pg.set_default_timeout(20_000)
+    pg.set_default_timeout(30_000)
+    pg.set_default_navigation_timeout(120_000)  # viser's page: slow on a busy machine
     pg.goto(f"{served.url}/?token={TOKEN}")  # → HttpOnly cookie, redirect to /
     assert pg.url.rstrip("/") == served.url
-    pg.wait_for_selector(TARGET_SLIDER)
+    try:
+        pg.wait_for_selector(TARGET_SLIDER, timeout=120_000)  # viser's JS: slow on a busy machine
+    except Exception:
+        pg.screenshot(path=str(ARTIFACTS / "dashboard-not-loaded.png"))
+        raise
     yield pg
     pg.close()
 
@@ -52,20 +56,48 @@ def test_webgl_is_available(page: Any) -> None:
     assert renderer == "ok"
 
 
-def test_thumbnails_and_plots_arrive(page: Any, dashboard: Any) -> None:
-    page.wait_for_function(f"({THUMBS_SHOWN})() >= 4")
+def test_thumbnails_and_plots_arrive(page: Any, dashboard: Any, service: Service) -> None:
+    page.wait_for_function(f"({IMAGES_SHOWN})() >= 1")  # the cameras' grid image
     page.wait_for_function(f"({PLOTS_WITH_DATA})() >= 4")
-    for cam in ("cam0", "cam1", "cam2", "cam3"):
-        assert page.get_by_text(cam, exact=False).first.is_visible()
+    for cam in CAMERAS:
+        assert page.get_by_role("cell", name=cam, exact=False).first.is_visible()
     assert page.get_by_text("★ master").first.is_visible()
-    window_ms = 2000
-    changes = page.evaluate(THUMB_CHANGES, window_ms)
-    rates = [n / (window_ms / 1000) for n in changes[:4]]
-    # the issue asks for thumbnails at >= 5 Hz: the worker sends 8 Hz per camera
-    assert min(rates) >= 5.0, rates
+    window_s = 2.0
+    arrived: Counter[str] = Counter()
+    unsubscribe = service.hub.subscribe(
+        lambda batch: arrived.update(m.camera_id for m in batch if isinstance(m, Thumbnail)))
+    shed_before = service.hub.status.shed_level if service.hub.status else 0
+    shown = dict(dashboard.thumbnails.frames_shown)
+    try:
+        changes = page.evaluate(THUMB_CHANGES, int(window_s * 1000))
+    finally:
+        unsubscribe()
+    shed_after = service.hub.status.shed_level if service.hub.status else 0
+    drawn = {c: dashboard.thumbnails.frames_shown[c] - shown[c] for c in CAMERAS}
+    # every thumbnail the worker sent is drawn in its tile (one may be in flight at the ends)
+    assert all(drawn[c] >= arrived[c] - 1 for c in CAMERAS), (drawn, arrived)
+    # and the grid reaches the browser as often as frames arrive (up to its 10 Hz)
+    arriving_hz = min(arrived[c] for c in CAMERAS) / window_s
+    assert changes[0] / window_s >= 0.7 * min(arriving_hz, dashboard.thumbnails.max_hz) > 0, \
+        (changes, arrived)
+    if shed_before == shed_after == 0:
+        # the issue asks for thumbnails at >= 5 Hz (the worker sends 8 Hz per camera unless a
+        # busy machine makes its loop shed dashboard work: LoopStatus.shed_level)
+        assert arriving_hz >= 5.0 and changes[0] / window_s >= 5.0, (changes, arrived)
     page.screenshot(path=str(ARTIFACTS / "dashboard-live.png"))
-    DOCS_SHOT.parent.mkdir(exist_ok=True)
-    shutil.copyfile(ARTIFACTS / "dashboard-live.png", DOCS_SHOT)
+
+
+def test_captions_read_exposure_in_ms(page: Any) -> None:
+    for cam in CAMERAS:
+        row = page.locator("tr", has=page.get_by_role("cell", name=cam, exact=False)).first
+        assert re.search(r"\d+\.\d\d ms\s+\d+\.\d dB\s+\d+\.\d", row.inner_text()), \
+            row.inner_text()
+    for title in ("Exposure time (ms)", "Gain (dB)", "Light: duty (%) and estimated power (W)",
+                  "Exposure (ms)", "Light duty (%)"):
+        assert page.get_by_text(title, exact=True).count() >= 1, title
+    assert page.get_by_text("B is a frame's brightness", exact=False).count() >= 1
+    body = page.evaluate("() => document.body.innerText")
+    assert "µs" not in body and "--" not in body  # one unit; legends show values
 
 
 def test_target_slider_changes_the_backend(page: Any, service: Service) -> None:
@@ -82,8 +114,19 @@ def test_mode_dropdown_changes_the_backend(page: Any, service: Service) -> None:
     page.get_by_label("Mode", exact=True).click()
     page.get_by_role("option", name="bracketing", exact=True).click()
     wait_for(lambda: service.state.mode == "bracketing", 10.0, "bracketing mode in the backend")
+    # the target does nothing in bracketing: disabled, with its reason under it
+    # (a disabled Mantine slider hides its thumb: attached, not visible)
+    page.wait_for_selector(f'{TARGET_SLIDER}[aria-disabled="true"]', state="attached")
+    assert page.get_by_text("Target not used: bracketing does not drive B to a target.",
+                            exact=True).is_visible()
     page.get_by_text("GP fit", exact=True).first.click()
     page.wait_for_selector("text=training samples")
+    info = page.get_by_text("chosen exposure value", exact=False).first.inner_text()
+    assert re.search(r"e = \d+\.\d\d ms.*exposure time \d+\.\d\d ms and gain \d+\.\d dB",
+                     info), info
+    labels = page.evaluate("""() => Object.values(window.__viserTestpoints.uplots)
+      .map(({chart}) => chart.axes[0].label).filter(Boolean)""")
+    assert X_LABEL in labels, labels  # the GP's x axis: exposure value, in ms
     page.screenshot(path=str(ARTIFACTS / "dashboard-gp.png"))
 
 
@@ -100,8 +143,10 @@ def test_a_second_dashboard_sees_the_same_state(browser: Any, served: ServedApp,
                                                 service: Service) -> None:
     other = browser.new_page()  # same context: carries the cookie from the first visit
     try:
+        other.set_default_navigation_timeout(120_000)
         other.goto(f"{served.url}/")
-        other.wait_for_selector(TARGET_SLIDER)
+        # attached: in bracketing (the test above) the slider is disabled and its thumb hidden
+        other.wait_for_selector(TARGET_SLIDER, state="attached", timeout=120_000)
         want = str(int(service.state.target_brightness))
         other.wait_for_function(
             f"document.querySelector('{TARGET_SLIDER}').getAttribute('aria-valuenow') === '{want}'")
@@ -112,6 +157,12 @@ def test_a_second_dashboard_sees_the_same_state(browser: Any, served: ServedApp,
 def test_start_and_stop_a_run_then_review_it(page: Any, service: Service,
                                              dashboard: Any) -> None:
     page.get_by_role("tab", name="Runs").click()
+    # viser's text input is not the element its <label for> names: the input in the label's row
+    name = page.locator("label:text-is('Run name')").locator(
+        "xpath=ancestor::div[.//input][1]//input")
+    name.fill(RUN_NAME)
+    name.press("Enter")
+    wait_for(lambda: dashboard.runs.name.value == RUN_NAME, 10.0, "the run name typed")
     page.get_by_role("button", name="Start run").click()
     run_id = wait_for(lambda: service.run_id, 10.0, "a run to start")
     started = time.monotonic()
@@ -119,9 +170,14 @@ def test_start_and_stop_a_run_then_review_it(page: Any, service: Service,
              10.0, "samples written in the run")
     page.get_by_role("button", name="Stop run").click()
     wait_for(lambda: service.run_id is None, 10.0, "the run to stop")
-    page.wait_for_selector(f"td:text-is('{run_id}')")
+    # the row shows "running" until the table's next refresh after the stop
+    row = page.locator("tr", has=page.get_by_role("cell", name=f"{RUN_NAME} #{run_id}"))
+    row.filter(has_text="completed").wait_for()
+    assert re.search(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d", row.inner_text()), row.inner_text()
+    picked = page.get_by_label("Run", exact=True).input_value()
+    assert picked.startswith(f"{RUN_NAME} · ") and picked.endswith(f"#{run_id}"), picked
     page.get_by_role("button", name="Load curves").click()
-    page.wait_for_selector(f"text=run {run_id}:")
+    page.wait_for_selector(f"text={RUN_NAME} #{run_id}:")
     page.screenshot(path=str(ARTIFACTS / "dashboard-runs.png"))
 
 
@@ -146,3 +202,9 @@ def test_the_3d_view_draws_the_coloured_wall(page: Any, dashboard: Any) -> None:
     changed = np.abs(after.astype(int) - before.astype(int)).max(axis=2) > 20
     assert changed.mean() > 0.05, f"only {changed.mean():.1%} of the page changed"
     wait_for(lambda: not dashboard.scene3d.show_wall.value, 10.0, "the wall switched off")
+
+
+def test_no_tracked_file_changed(page: Any, docs_at_start: Any) -> None:
+    """Last in this module: the browser tests above wrote screenshots, none of them in docs/."""
+    assert docs_state() == docs_at_start
+    assert (ARTIFACTS / "dashboard-live.png").is_file()

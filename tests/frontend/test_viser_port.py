@@ -6,6 +6,7 @@ by none; viser's port serves nothing at all without the secret; and the attack o
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -38,10 +39,8 @@ def process_tree(pid: int) -> list[int]:
     while todo:
         p = todo.pop()
         seen.append(p)
-        try:
+        with contextlib.suppress(FileNotFoundError):  # it ended meanwhile
             todo += _children(p)
-        except FileNotFoundError:
-            pass
     return seen
 
 

@@ -11,8 +11,10 @@ import httpx
 import pytest
 
 from backend.service import Service
+from backend.settings import Settings
 from frontend.markup import html_text, md_text
-from tests.frontend.conftest import TOKEN, ServedApp, wait_for
+from tests.backend.service_fixture import small_rig
+from tests.frontend.conftest import ServedApp, wait_for
 
 # each payload, if it ran, would count itself into top.__pwned
 PAYLOADS = [
@@ -38,40 +40,74 @@ def test_md_text_renders_as_typed_and_forms_no_markup() -> None:
 
 
 @pytest.fixture(scope="module")
+def service(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """A light service (two small cameras): the browser test must not starve on a busy
+    machine. Loopback, no token: the payloads come over plain REST."""
+    svc = Service(Settings(data_dir=tmp_path_factory.mktemp("xss")), small_rig(2))
+    wait_for(lambda: svc.supervisor.worker_state == "running", 60.0, "the worker")
+    yield svc
+    svc.close()
+
+
+@pytest.fixture(scope="module")
+def dashboard(service: Service) -> Any:
+    from frontend.dashboard import Dashboard
+
+    dash = Dashboard(service).start()
+    yield dash
+    dash.stop()
+
+
+@pytest.fixture(scope="module")
+def served(service: Service, dashboard: Any) -> Any:
+    from backend.api.app import create_app
+    from backend.api.relay import mount_dashboard_relay
+
+    app = create_app(service, close_service=False)
+    mount_dashboard_relay(app, dashboard.port, None, relay_secret=dashboard.relay_secret)
+    srv = ServedApp(app)
+    yield srv
+    srv.stop()
+
+
+TEXT = "() => document.body.innerText"
+
+
+@pytest.fixture(scope="module")
 def page(browser: Any, served: ServedApp) -> Any:
     pg = browser.new_page()
     pg.set_default_timeout(90_000)  # a loaded 2-core machine
     pg.add_init_script("window.__dialogs = 0; window.alert = window.confirm = "
                        "window.prompt = () => { window.__dialogs += 1; };")
     pg.on("dialog", lambda d: d.dismiss())
-    pg.goto(f"{served.url}/?token={TOKEN}")
-    pg.get_by_role("tab", name="Runs").wait_for()
+    pg.goto(served.url)
+    wait_for(lambda: "cam0" in pg.evaluate(TEXT), 120.0, "the dashboard to render")
     yield pg
     pg.close()
+
+
+def _shows(page: Any, text: str, what: str) -> None:
+    try:
+        wait_for(lambda: text in page.evaluate(TEXT), 60.0, what)
+    except AssertionError:
+        print("PAGE TEXT:", page.evaluate(TEXT)[:3000])
+        raise
 
 
 def test_run_names_with_html_show_as_text_and_run_no_script(page: Any, served: ServedApp,
                                                            service: Service,
                                                            dashboard: Any) -> None:
-    auth = {"Authorization": f"Bearer {TOKEN}"}
-    with httpx.Client(base_url=served.url, headers=auth, timeout=10) as client:
+    with httpx.Client(base_url=served.url, timeout=10) as client:
         for name in PAYLOADS:  # each run start/stop: a table row, events, notifications
             assert client.post("/api/v1/runs", json={"name": name}).status_code == 201
             assert client.post("/api/v1/runs/current/stop").status_code == 200
     page.get_by_role("tab", name="Runs").click()
-    # the table shows each name literally (the first payload's text, tags and all)
-    page.get_by_text('<iframe srcdoc="<script>', exact=False).first.wait_for()
-    page.get_by_text("<img src=x onerror=", exact=False).first.wait_for()
-    page.get_by_text("[click me](javascript:", exact=False).first.wait_for()
-    last = service.run_id  # None: every run stopped; review the last one stored
-    assert last is None
-    # the review line names the run too
+    for name in PAYLOADS:  # the runs table shows each name literally, tags and all
+        _shows(page, name.split(" **")[0], f"the run named {name[:30]!r} as text")
     page.get_by_role("button", name="Load curves").click()
-    page.get_by_text("samples", exact=False).first.wait_for()
-    # the events list (Control tab) carries the run-start/run-stop texts
+    _shows(page, "camera samples", "the review line of the last run")
     page.get_by_role("tab", name="Control").click()
-    wait_for(lambda: page.get_by_text("<svg onload=", exact=False).count() > 0, 15.0,
-             "the events list to show the planted name")
+    _shows(page, "<svg onload=", "the events list to show the planted name")
     page.wait_for_timeout(1500)  # let any image error or frame load fire
     traps = page.evaluate(TRAPS)
     assert traps == {"pwned": 0, "dialogs": 0, "planted": 0}, traps
