@@ -44,7 +44,7 @@ FAR_M = 50.0
 class Motion(BaseModel):
     """The robot's motion: forward speed along its travel axis and yaw rate (left positive)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)  # no "1" or true
 
     speed_mps: float = Field(0.0, ge=0.0, le=MAX_SPEED_MPS, description="forward speed")
     yaw_rate_deg_s: float = Field(0.0, ge=-MAX_YAW_RATE_DEG_S, le=MAX_YAW_RATE_DEG_S,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
@@ -28,7 +29,7 @@ from backend.api import (
 from backend.api.allow import AllowHeaderMiddleware
 from backend.api.deps import AUTH_RESPONSES, ReadDep
 from backend.api.docs import mount_offline_docs
-from backend.api.guard import Guard
+from backend.api.guard import Guard, document_refusals
 from backend.jsonsafe import json_safe
 from backend.service import Service
 
@@ -59,6 +60,14 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
         app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep],
                            responses=AUTH_RESPONSES)
     app.include_router(ws.router)
+    openapi = app.openapi
+
+    def openapi_with_refusals() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = document_refusals(openapi())
+        return app.openapi_schema
+
+    app.openapi = openapi_with_refusals  # type: ignore[method-assign]
     # middleware, innermost first: Allow on 405s; the guard (Host, Origin, token, limits,
     # before any body is read); CORS outermost, so a preflight needs no token
     app.add_middleware(AllowHeaderMiddleware, routes_of=lambda: app.router.routes)

@@ -254,3 +254,21 @@ def _replay(body: bytes, receive: Receive) -> Receive:
 
 def install(app: Any, settings_of: Callable[[], Settings]) -> None:
     app.add_middleware(Guard, settings_of=settings_of)
+
+
+def document_refusals(schema: dict[str, Any]) -> dict[str, Any]:
+    """Add the guard's own answers to an OpenAPI ``schema`` (in place, returned): 413 on every
+    operation with a body, 429 on the rate-limited state commands and heavy reads — so a client
+    generated from the schema knows them."""
+    for path, item in schema.get("paths", {}).items():
+        for method, op in item.items():
+            if not isinstance(op, dict) or "responses" not in op:
+                continue
+            verb, answers = method.upper(), op["responses"]
+            if verb in ("POST", "PUT", "PATCH", "DELETE"):
+                answers.setdefault("413", {"description": "request body too large"})
+            if ((verb == "PUT" and path.startswith(STATE_COMMANDS))
+                    or (verb == "GET" and path.startswith(HEAVY_PATHS))):
+                answers.setdefault("429", {"description": "rate-limited: try again after "
+                                                          "the Retry-After header's seconds"})
+    return schema

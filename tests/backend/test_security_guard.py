@@ -246,6 +246,17 @@ def test_heavy_reads_run_at_most_a_few_at_once():
     assert [r.status_code for r in done] == [200] * HEAVY_READS and after.status_code == 200
 
 
+
+def test_the_schema_names_the_guards_refusals(loopback):
+    """The 413 and 429 the guard answers are in the OpenAPI schema, where they apply."""
+    paths = loopback.get("/openapi.json").json()["paths"]
+    assert "429" in paths["/api/v1/control"]["put"]["responses"]
+    assert "429" in paths["/api/v1/light"]["put"]["responses"]
+    assert "429" in paths["/api/v1/samples"]["get"]["responses"]
+    assert "429" not in paths["/api/v1/control"]["get"]["responses"]  # reads are not limited
+    assert "413" in paths["/api/v1/runs"]["post"]["responses"]
+    assert "413" not in paths["/api/v1/status"]["get"]["responses"]
+
 def _rss_mb() -> float:
     for line in Path("/proc/self/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
