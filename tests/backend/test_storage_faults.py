@@ -80,6 +80,10 @@ def test_a_calibration_arriving_under_an_outside_lock_is_stored_and_recording_go
         running):
     service, client, seen = running
     db = service.settings.data_dir / "lightwell.db"
+    # a flat field is captured at the exposure in force: let the loop reach its target first
+    # (a just-started loop's frames are too dark for the fit, which then rightly refuses)
+    wait_for(lambda: client.get("/api/v1/cameras/cam0").json()["converged"], timeout_s=30,
+             what="cam0 converged")
     run = client.post("/api/v1/runs", json={"name": "under lock"}).json()
     mark = len(seen)
     blocker = sqlite3.connect(db, isolation_level=None, check_same_thread=False)
@@ -87,8 +91,10 @@ def test_a_calibration_arriving_under_an_outside_lock_is_stored_and_recording_go
         blocker.execute("BEGIN EXCLUSIVE")
         assert client.post("/api/v1/calibrations/capture",
                            json={"camera_id": "cam0", "kind": "vignette"}).status_code == 202
-        wait_for(lambda: any(isinstance(m, CalibrationResult) for m in seen[mark:]),
-                 timeout_s=60, what="the capture's result (while the lock is held)")
+        result = wait_for(lambda: next((m for m in seen[mark:]
+                                        if isinstance(m, CalibrationResult)), None),
+                          timeout_s=60, what="the capture's result (while the lock is held)")
+        assert result.error is None, result.error
         arrived = time.monotonic()
         # longer than the API's 5 s busy timeout: storing it inline would have raised
         wait_for(lambda: time.monotonic() - arrived > 7.0, timeout_s=10, what="7 s locked")
