@@ -145,10 +145,17 @@ def gradient_magnitude(image: np.ndarray, downsample_to: int | None = 512) -> fl
 
 
 def sobel_magnitude(levels: np.ndarray) -> np.ndarray:
-    """Per-pixel sqrt(Gx² + Gy²) of the 3×3 Sobel derivatives of a float32 image (float32)."""
+    """Per-pixel sqrt(Gx² + Gy²) of the 3×3 Sobel derivatives of a float32 image (float32).
+
+    Squares, sum and root as separate exact IEEE operations: ``cv2.magnitude`` gives results
+    that differ in the last bit with the buffers' memory alignment (its vector and scalar paths
+    round differently), which made one evaluation's metrics differ between processes."""
     gx = cv2.Sobel(levels, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(levels, cv2.CV_32F, 0, 1, ksize=3)
-    return cv2.magnitude(gx, gy)
+    np.multiply(gx, gx, out=gx)
+    np.multiply(gy, gy, out=gy)
+    np.add(gx, gy, out=gx)
+    return np.sqrt(gx, out=gx)
 
 
 def entropy(image: np.ndarray) -> float:
