@@ -5,8 +5,10 @@ Lives in the API process. A reader thread delivers each worker's telemetry queue
 watchdog thread restarts the worker when the process has died or its heartbeat is older than
 ``heartbeat_timeout_s`` (after the first cycle; at least the rig's grab timeout + 0.5 s, since
 the worker beats after every camera grab and a grab may block that long), within ``poll_s`` + the
-kill time — well inside 2 s. The new worker gets the control state and the last settings seen
-in telemetry, so the controller resumes where it was; the light starts at the rig's safe duty.
+kill time — well inside 2 s. A hung worker gets SIGTERM first (its loop ends, the light goes to
+its safe duty, the cameras close) and SIGKILL only after ``kill_grace_s``. The new worker gets
+the control state and the last settings seen in telemetry, so the controller resumes where it
+was; the light starts at the rig's safe duty.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ class Supervisor:
         heartbeat_timeout_s: float = 1.0,
         start_timeout_s: float = 60.0,
         poll_s: float = 0.05,
+        kill_grace_s: float = 0.5,
     ) -> None:
         self.rig = rig
         self.state = state
@@ -49,6 +52,7 @@ class Supervisor:
         self.heartbeat_timeout_s = max(heartbeat_timeout_s, rig.grab_timeout_s + 0.5)
         self.start_timeout_s = start_timeout_s
         self.poll_s = poll_s
+        self.kill_grace_s = kill_grace_s  # a hung worker's SIGTERM → SIGKILL
         self._ctx = mp.get_context("spawn")
         self._telemetry: WorkerTelemetry | None = None  # the current worker's (one each)
         self._commands: Any = None
@@ -206,9 +210,13 @@ class Supervisor:
                 if reason is None:
                     continue
                 self.worker_state = "restarting"
-                if proc.is_alive():
-                    proc.kill()
-                    proc.join(1.0)
+                if proc.is_alive():  # hung: SIGTERM (it puts the light safe if it can), then
+                    proc.terminate()  # SIGKILL after the grace period
+                    proc.join(self.kill_grace_s)
+                    if proc.is_alive():
+                        proc.kill()
+                        proc.join(1.0)
+                    reason += f" (stopped by {'SIGTERM' if proc.exitcode != -9 else 'SIGKILL'})"
                 # a worker that keeps dying at start-up is retried with a growing delay; one
                 # that ran (heartbeat seen) is restarted at once
                 now = time.monotonic()

@@ -105,8 +105,9 @@ def test_a_calibration_arriving_under_an_outside_lock_is_stored_and_recording_go
         blocker.close()
     cal = wait_for(lambda: storage.active_calibration(service.engine, "cam0", "vignette"),
                    timeout_s=15, what="the calibration stored after the lock")
-    assert any(e.kind == "calibration" and f"calibration {cal.id} " in e.message
-               for e in service.hub.events)
+    # its event follows the commit (the writer's job, then what follows it)
+    wait_for(lambda: any(e.kind == "calibration" and f"calibration {cal.id} " in e.message
+                         for e in service.hub.events), timeout_s=5, what="its event")
     assert service.hub.failures() == []  # nothing raised into the hub
     w0 = _written(client)
     wait_for(lambda: _written(client) > w0 + 100, timeout_s=15, what="recording to go on")
