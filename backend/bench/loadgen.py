@@ -116,11 +116,15 @@ def served(resolution: tuple[int, int], dashboard: bool = False) -> Iterator[str
 class LoadResult:
     latencies_ms: list[float] = field(default_factory=list)
     errors: int = 0
+    skipped: int = 0  # requests not sent: MAX_IN_FLIGHT already waiting (the client fell behind)
     ws_messages: int = 0
     ws_errors: int = 0
 
     def percentile(self, q: float) -> float:
         return float(np.percentile(self.latencies_ms, q)) if self.latencies_ms else float("nan")
+
+
+MAX_IN_FLIGHT = 64  # requests waiting for an answer at once (the client's connection limit)
 
 
 async def _rest(client: httpx.AsyncClient, url: str, rate_hz: float, seconds: float,
@@ -141,11 +145,20 @@ async def _rest(client: httpx.AsyncClient, url: str, rate_hz: float, seconds: fl
         out.latencies_ms.append((time.perf_counter() - t0) * 1e3)
 
     n = int(rate_hz * seconds)
+    in_flight: set[asyncio.Task] = set()
     for i in range(n):
         delay = start + i * period - time.perf_counter()
         if delay > 0:
             await asyncio.sleep(delay)
-        tasks.append(asyncio.create_task(one()))
+        if len(in_flight) >= MAX_IN_FLIGHT:
+            # a client starved of CPU (the cpu-hog benchmark) would otherwise queue thousands
+            # of requests, and httpx's pool scans its queue on every one: count them as not sent
+            out.skipped += 1
+            continue
+        task = asyncio.create_task(one())
+        in_flight.add(task)
+        task.add_done_callback(in_flight.discard)
+        tasks.append(task)
     await asyncio.gather(*tasks)
 
 

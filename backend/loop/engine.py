@@ -59,6 +59,8 @@ Sink = Callable[[Telemetry], None]
 
 
 class Clock(Protocol):
+    real_time: bool  # False: virtual time, which grabs advance (the simulator's evaluation)
+
     def now_s(self) -> float: ...
 
     def sleep_until(self, t_s: float) -> float: ...
@@ -66,6 +68,8 @@ class Clock(Protocol):
 
 class WallClock:
     """Unix time: the loop clock of real rigs (frame times and stored samples)."""
+
+    real_time = True
 
     def now_s(self) -> float:
         return time.time()
@@ -142,7 +146,8 @@ class ControlLoop:
         }
         self.duty = float(initial_duty) if light is not None else 0.0
         self.online: dict[str, bool] = dict.fromkeys(self.cameras, True)
-        self._grab_pool = ThreadPoolExecutor(len(self.cameras), thread_name_prefix="grab")
+        # a thread per camera, twice: a blocking grab left running never holds up a computed one
+        self._grab_pool = ThreadPoolExecutor(2 * len(self.cameras), thread_name_prefix="grab")
         self.idle_period_s = 0.05
         self.offline_probe_s = min(0.02, grab_timeout_s)
         self._grabs: dict[str, Future[Any]] = {}
@@ -228,11 +233,16 @@ class ControlLoop:
             elif cam_id not in self._grabs:
                 self._grabs[cam_id] = self._grab_pool.submit(cam.grab, self.grab_timeout_s)
         frames = {}
-        for cam_id, cam in inline:  # computed frames (the simulator), in this thread
-            # an offline one is only probed briefly, so its timeouts do not slow the others
-            timeout_s = self.grab_timeout_s if self.online[cam_id] else self.offline_probe_s
+        # in real time, several computed cameras render side by side on the grab threads
+        # (OpenCV releases the GIL: four simulated cameras take the time of two on two cores);
+        # in virtual time each grab advances the shared clock, so they take turns here
+        side_by_side = len(inline) > 1 and self.clock.real_time
+        started = {cam_id: self._grab_pool.submit(cam.grab, self._inline_timeout_s(cam_id))
+                   for cam_id, cam in inline} if side_by_side else {}
+        for cam_id, cam in inline:  # computed frames (the simulator)
             try:
-                frames[cam_id] = cam.grab(timeout_s)
+                frames[cam_id] = (started[cam_id].result() if side_by_side
+                                  else cam.grab(self._inline_timeout_s(cam_id)))
             except HardwareError as exc:
                 self._offline(cam_id, str(exc))
                 continue
@@ -254,6 +264,11 @@ class ControlLoop:
             self._online(cam_id)
         self.progress()
         return frames, time.perf_counter() - start
+
+    def _inline_timeout_s(self, cam_id: str) -> float:
+        """An offline computed camera is only probed briefly, so its timeouts do not slow the
+        others."""
+        return self.grab_timeout_s if self.online[cam_id] else self.offline_probe_s
 
     def _valid(self, d: Decision) -> str | None:
         for cam_id, s in d.settings.items():
