@@ -26,7 +26,7 @@ def bench(
     list_only: bool = typer.Option(False, "--list", help="list the benchmark names"),
 ) -> None:
     """Run benchmarks and print medians (and the reference they were measured against)."""
-    from backend.bench.registry import all_benchmarks, declared_benchmarks
+    from lightwell.backend.bench.registry import all_benchmarks, declared_benchmarks
 
     if list_only:
         for name, target in declared_benchmarks().items():
@@ -75,7 +75,7 @@ class _EvaluateCommand(TyperCommand):
     help is shown: importing every controller and scenario is too slow for every command)."""
 
     def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        from backend.evaluate.command import choices_text
+        from lightwell.backend.evaluate.command import choices_text
 
         self.epilog = choices_text()
         super().format_help(ctx, formatter)
@@ -114,7 +114,7 @@ def evaluate(
     measured against references the controllers never see."""
     from pathlib import Path
 
-    from backend.evaluate.command import EvaluateOptions, run_evaluate
+    from lightwell.backend.evaluate.command import EvaluateOptions, run_evaluate
 
     run_evaluate(EvaluateOptions(
         scenarios=list(scenario or []), modes=list(mode or []), variants=list(variant or []),
@@ -131,7 +131,7 @@ def serve(
     rig: str = typer.Option(None, "--rig", help="rig TOML file (default: the simulated rig)"),
 ) -> None:
     """Run the service: worker, storage, REST API and dashboard on one port."""
-    from backend.serve import run_server
+    from lightwell.backend.serve import run_server
 
     raise typer.Exit(run_server(host=host, port=port, rig_file=rig))
 
@@ -142,9 +142,9 @@ def devices(
     check: bool = typer.Option(False, "--check", help="grab a frame, pulse the light"),
 ) -> None:
     """List the configured devices; with --check, test each one."""
-    from backend.devices import check as run_check
-    from backend.devices import describe
-    from backend.rig import RigFileError, default_rig, load_rig
+    from lightwell.backend.devices import check as run_check
+    from lightwell.backend.devices import describe
+    from lightwell.backend.rig import RigFileError, default_rig, load_rig
 
     try:
         config = load_rig(rig) if rig else default_rig()
@@ -172,13 +172,13 @@ def calibrate(
 ) -> None:
     """Capture a calibration on one camera (the service must be stopped: it owns the devices),
     store it in the data directory's database and make it the active one."""
-    from backend import storage
-    from backend.loop.calibrate import capture_flat_field, capture_response
-    from backend.rig import RigFileError, default_rig, load_rig, open_rig
-    from backend.serve import load_settings
-    from controllers import registry
-    from controllers.base import ControlConfig
-    from controllers.types import CameraSettings
+    from lightwell.backend import storage
+    from lightwell.backend.loop.calibrate import capture_flat_field, capture_response
+    from lightwell.backend.rig import RigFileError, default_rig, load_rig, open_rig
+    from lightwell.backend.serve import load_settings
+    from lightwell.controllers import registry
+    from lightwell.controllers.base import ControlConfig
+    from lightwell.controllers.types import CameraSettings
 
     if kind not in ("response", "vignette"):
         raise typer.BadParameter("--kind must be 'response' or 'vignette'")
@@ -190,7 +190,7 @@ def calibrate(
     if camera not in config.camera_ids:
         raise typer.BadParameter(f"--camera: {camera!r} is not in the rig {config.camera_ids}")
     settings = load_settings()
-    from backend.instance_lock import InstanceLock, InstanceLocked
+    from lightwell.backend.instance_lock import InstanceLock, InstanceLocked
 
     try:  # the service owns the devices and the database while it runs
         lock = InstanceLock(settings.data_dir)
@@ -236,7 +236,7 @@ def sweep(
     as_json: bool = typer.Option(False, "--json", help="one JSON line per run"),
 ) -> None:
     """Run an evaluation matrix as Ray tasks (the 'sweep' extra), one run per task."""
-    from backend.sweep.command import CommandError, run_sweep
+    from lightwell.backend.sweep.command import CommandError, run_sweep
 
     try:
         code = run_sweep(matrix, address=address, workers=workers, out=out, as_json=as_json)
@@ -259,7 +259,7 @@ def tune(
 ) -> None:
     """Tune a mode's parameters with Ray Tune + Optuna (ASHA stops clearly failing trials);
     the objective is the worst case of the reference-based metrics over the matrix."""
-    from backend.sweep.command import CommandError, run_tune
+    from lightwell.backend.sweep.command import CommandError, run_tune
 
     try:
         code = run_tune(mode, matrix, trials, address=address, workers=workers, ranges=ranges,

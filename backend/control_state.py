@@ -18,9 +18,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from controllers import registry
-from controllers.exposure import ExposureLimits
-from controllers.manual import ManualParams
+from lightwell.controllers import registry
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.manual import ManualParams
 
 
 class ControlState(BaseModel):

@@ -6,9 +6,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from backend.rig import RigConfig, open_rig
-from controllers.metrics import brightness
-from hardware.base import HardwareError
+from lightwell.backend.rig import RigConfig, open_rig
+from lightwell.controllers.metrics import brightness
+from lightwell.hardware.base import HardwareError
 
 
 def describe(rig: RigConfig) -> list[dict[str, Any]]:

@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from backend.telemetry import (
+from lightwell.backend.telemetry import (
     CameraSample,
     Diagnostics,
     Event,

@@ -17,11 +17,11 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from backend.control_state import ControlState
-from backend.loop.motion_watch import MotionSettings
-from controllers.exposure import ExposureLimits
-from hardware import registry
-from hardware.base import Camera, Light
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.loop.motion_watch import MotionSettings
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.hardware import registry
+from lightwell.hardware.base import Camera, Light
 
 
 class CameraMount(BaseModel):
@@ -126,7 +126,7 @@ class RigConfig(BaseModel):
         if any(c.backend == "sim" for c in self.cameras) and self.sim is None:
             self.sim = SimEntry()
         if self.sim is not None:
-            from hardware.sim.scenarios import SCENARIOS
+            from lightwell.hardware.sim.scenarios import SCENARIOS
 
             if self.sim.scenario not in SCENARIOS:
                 raise ValueError(f"sim.scenario: unknown {self.sim.scenario!r}; "
@@ -205,7 +205,7 @@ class RigHardware:
 
 def open_rig(rig: RigConfig, *, real_time: bool | None = None) -> RigHardware:
     """Create every device of ``rig``; on failure, close what was already opened."""
-    from backend.loop.engine import WallClock
+    from lightwell.backend.loop.engine import WallClock
 
     opened: list[Any] = []
     cameras: dict[str, Camera] = {}
@@ -214,7 +214,7 @@ def open_rig(rig: RigConfig, *, real_time: bool | None = None) -> RigHardware:
     try:
         sims = [c for c in rig.cameras if c.backend == "sim"]
         if sims:
-            from hardware.sim.scenarios import build_rig
+            from lightwell.hardware.sim.scenarios import build_rig
 
             assert rig.sim is not None
             rt = rig.sim.real_time if real_time is None else real_time
@@ -241,7 +241,7 @@ def open_rig(rig: RigConfig, *, real_time: bool | None = None) -> RigHardware:
     ordered = {c.id: cameras[c.id] for c in rig.cameras}
     sim_talon = None
     if sim_rig is not None:
-        from hardware.sim.talon import SimTalonSrx
+        from lightwell.hardware.sim.talon import SimTalonSrx
 
         sim_talon = next((s for s in sim_rig.lights if isinstance(s, SimTalonSrx)), None)
     return RigHardware(ordered, light, clock, opened, sim_talon)
@@ -259,7 +259,7 @@ def _open_light(rig: RigConfig, sim_rig: Any, opened: list[Any]) -> Light | None
             return sim_rig.light
         return backend.factory()(params)
     if rig.light.backend == "talon-srx" and sim_rig is not None:
-        from hardware.sim.talon import SimTalonSrx
+        from lightwell.hardware.sim.talon import SimTalonSrx
 
         p: Any = params
         talon = SimTalonSrx.open(p.interface, p.channel, bitrate=p.bitrate)

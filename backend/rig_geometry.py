@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from backend.rig import CameraMount, ConduitEntry, RigConfig
+from lightwell.backend.rig import CameraMount, ConduitEntry, RigConfig
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,7 @@ def rig_geometry(rig: RigConfig) -> RigGeometry:
     conduit = rig.conduit
     sims = [c.id for c in rig.cameras if c.backend == "sim"]
     if rig.sim is not None:
-        from hardware.sim.scenarios import get_scenario
+        from lightwell.hardware.sim.scenarios import get_scenario
 
         sc = get_scenario(rig.sim.scenario)
         width, height = rig.sim.resolution

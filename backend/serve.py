@@ -11,8 +11,8 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from backend.instance_lock import InstanceLock, InstanceLocked
-from backend.settings import GENERATE, Settings
+from lightwell.backend.instance_lock import InstanceLock, InstanceLocked
+from lightwell.backend.settings import GENERATE, Settings
 
 log = logging.getLogger("lightwell")
 
@@ -44,8 +44,8 @@ def run_server(host: str | None = None, port: int | None = None,
     except InstanceLocked as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    from backend.rig import RigFileError, default_rig, load_rig  # imports the controllers
-    from backend.storage.errors import DatabaseUnavailable  # and SQLAlchemy
+    from lightwell.backend.rig import RigFileError, default_rig, load_rig  # imports the controllers
+    from lightwell.backend.storage.errors import DatabaseUnavailable  # and SQLAlchemy
 
     try:
         rig = load_rig(settings.rig) if settings.rig else default_rig()
@@ -62,8 +62,8 @@ def run_server(host: str | None = None, port: int | None = None,
         return 2
     import uvicorn  # the heavy imports once the folder and the port are known to be ours
 
-    from backend.api.app import create_app
-    from backend.service import Service
+    from lightwell.backend.api.app import create_app
+    from lightwell.backend.service import Service
 
     try:
         service = Service(settings, rig)
@@ -74,7 +74,7 @@ def run_server(host: str | None = None, port: int | None = None,
         return 2
     app = create_app(service)
     if settings.dashboard:
-        from backend.api.dashboard_mount import attach_dashboard
+        from lightwell.backend.api.dashboard_mount import attach_dashboard
 
         attach_dashboard(app, service)
     base = f"http://{settings.host}:{settings.port}"

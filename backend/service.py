@@ -14,17 +14,17 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from backend import storage
-from backend.control_state import ControlState, updated_state
-from backend.hub import TelemetryHub
-from backend.loop.motion_watch import MotionReport
-from backend.rig import RigConfig
-from backend.settings import Settings
-from backend.state_file import load_state, save_state
-from backend.storage.recovery import open_or_set_aside, sqlite_path
-from backend.storage.retention import Pruner, RetentionPolicy
-from backend.storage.watch import StorageWatch
-from backend.telemetry import (
+from lightwell.backend import storage
+from lightwell.backend.control_state import ControlState, updated_state
+from lightwell.backend.hub import TelemetryHub
+from lightwell.backend.loop.motion_watch import MotionReport
+from lightwell.backend.rig import RigConfig
+from lightwell.backend.settings import Settings
+from lightwell.backend.state_file import load_state, save_state
+from lightwell.backend.storage.recovery import open_or_set_aside, sqlite_path
+from lightwell.backend.storage.retention import Pruner, RetentionPolicy
+from lightwell.backend.storage.watch import StorageWatch
+from lightwell.backend.telemetry import (
     CalibrationResult,
     CameraSample,
     Diagnostics,
@@ -33,8 +33,8 @@ from backend.telemetry import (
     LoopStatus,
     Telemetry,
 )
-from backend.worker.supervisor import Supervisor
-from controllers.motion_blur import Motion
+from lightwell.backend.worker.supervisor import Supervisor
+from lightwell.controllers.motion_blur import Motion
 
 log = logging.getLogger("lightwell")
 
@@ -215,8 +215,8 @@ class Service:
 
     def _calibration_ok(self, cal: storage.Calibration) -> bool:
         """Does the stored data parse? If not: an error event, and the caller ignores it."""
-        from controllers.crf import ResponseCurve
-        from controllers.vignette import VignetteModel
+        from lightwell.controllers.crf import ResponseCurve
+        from lightwell.controllers.vignette import VignetteModel
 
         try:
             if cal.kind == "vignette":
@@ -242,7 +242,7 @@ class Service:
     def inject_sim_fault(self, camera_id: str, fault: str | None) -> None:
         """Make a simulated camera fail: "disconnected", "timeout", or None (back to normal).
         ValueError for an unknown or non-simulated camera or an unknown fault."""
-        from backend.worker.process import SIM_CAMERA_FAULTS
+        from lightwell.backend.worker.process import SIM_CAMERA_FAULTS
 
         entry = next((c for c in self.rig.cameras if c.id == camera_id), None)
         if entry is None:
@@ -257,8 +257,8 @@ class Service:
     def inject_sim_light_fault(self, fault: str | None) -> None:
         """Make the simulated Talon SRX fail: "silence" (no status frames: CAN silence), a
         Talon fault such as "overtemp", or None (status again, faults cleared)."""
-        from backend.worker.process import SIM_LIGHT_FAULTS
-        from hardware.sim.talon import FAULTS
+        from lightwell.backend.worker.process import SIM_LIGHT_FAULTS
+        from lightwell.hardware.sim.talon import FAULTS
 
         light = self.rig.light
         if light is None or light.backend != "talon-srx" or self.rig.sim is None:

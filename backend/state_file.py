@@ -14,8 +14,8 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from backend.control_state import UPDATABLE, ControlState, updated_state
-from controllers.exposure import ExposureLimits
+from lightwell.backend.control_state import UPDATABLE, ControlState, updated_state
+from lightwell.controllers.exposure import ExposureLimits
 
 STATE_FILENAME = "control-state.json"
 

@@ -14,8 +14,8 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.exposure import ExposureLimits, ExposurePlan
-from controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
+from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 BrightnessMethod = Literal["mean", "median"]
 

@@ -11,7 +11,7 @@ values are divided by the largest seed metric before the GP so that one set of h
 (s, l) fits any scene, and Eq. 7's σ² = frac · α² · H(e_seed) is taken on that scale.
 
 With a :class:`~controllers.bracket_clip.ClipRule` (our addition, see
-:mod:`controllers.bracket_clip`): a black seed gives only its own sample, a fit with no
+:mod:`lightwell.controllers.bracket_clip`): a black seed gives only its own sample, a fit with no
 informative seed escapes past the seeds instead of fitting, and the choice keeps the synthetic
 images' saturated fraction at or below the rule's ``max_saturated`` (below the lowest seed when
 even that one exceeds it). Without a rule every seed is used as the paper does.
@@ -25,8 +25,8 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from controllers import gpr, metrics
-from controllers.bracket_clip import (
+from lightwell.controllers import gpr, metrics
+from lightwell.controllers.bracket_clip import (
     ClipRule,
     SeedKind,
     clip_fractions,
@@ -35,8 +35,8 @@ from controllers.bracket_clip import (
     saturated_after,
     seed_kind,
 )
-from controllers.crf import ResponseCurve
-from controllers.synthesis import synthesis_luts
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.synthesis import synthesis_luts
 
 
 @dataclass

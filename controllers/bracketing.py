@@ -15,7 +15,8 @@ Control activation (Section IV-F-2): a global illumination difference criterion 
 when the standard frames' mean brightness changed by more than ``illumination_threshold``
 (relative) from the reference — and a ratio criterion that keeps the exposure when the new one
 differs by less than ``ratio_threshold``. Our additions, so that the loop always recovers
-(:mod:`controllers.bracket_clip`): the reference is the brightness of the first standard frame
+(:mod:`lightwell.controllers.bracket_clip`): the reference is the brightness of the first standard
+frame
 exposed at the current standard exposure, recorded only when that exposure changes (a kept
 exposure keeps its reference, so a saturated frame never becomes the reference that stops
 control); control also runs whenever the latest standard frame has more than ``clip_fraction``
@@ -24,7 +25,7 @@ information (``clip_levels``, ``informative_fraction``), with a way past the see
 informative; optionally (``max_saturated_fraction``) the choice keeps the predicted saturated
 fraction at or below a bound — a different objective from Eq. 1's, so off by default. Each
 seed's synthetic metrics are corrected by the real seed above it (``cross_correct``,
-:func:`controllers.bracket_fit.cross_corrected`), so that a response curve that is off (a
+:func:`lightwell.controllers.bracket_fit.cross_corrected`), so that a response curve that is off (a
 default gamma on another camera, a calibrated curve's extrapolated toe) does not walk the
 exposure away bracket after bracket; earlier brackets' frames join the fit as real samples
 (``history_brackets``), and a step that reverses the last one goes only part of the way back
@@ -49,17 +50,17 @@ from typing import Annotated, Literal
 import cv2
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from controllers import metrics
-from controllers.base import ControlConfig, Controller
-from controllers.bracket_clip import ClipRule, clip_fractions
-from controllers.bracket_fit import Fit, Seed, downsample, fit_step
-from controllers.bracket_pattern import LevelTracker, level_exposure, parse_pattern
-from controllers.crf import ResponseCurve
-from controllers.exposure import MAX_STAGES, ExposurePlan, Stage
-from controllers.gpr import GPParams
-from controllers.registry import register
-from controllers.synthesis import synthesis_luts
-from controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers import metrics
+from lightwell.controllers.base import ControlConfig, Controller
+from lightwell.controllers.bracket_clip import ClipRule, clip_fractions
+from lightwell.controllers.bracket_fit import Fit, Seed, downsample, fit_step
+from lightwell.controllers.bracket_pattern import LevelTracker, level_exposure, parse_pattern
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.exposure import MAX_STAGES, ExposurePlan, Stage
+from lightwell.controllers.gpr import GPParams
+from lightwell.controllers.registry import register
+from lightwell.controllers.synthesis import synthesis_luts
+from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 Level8 = Annotated[int, Field(ge=0, le=255)]  # an 8-bit pixel level
 

@@ -13,11 +13,11 @@ from collections.abc import Sequence
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from controllers import metrics
-from controllers.base import Controller
-from controllers.exposure import ExposurePlan
-from controllers.registry import register
-from controllers.types import Decision, Observation
+from lightwell.controllers import metrics
+from lightwell.controllers.base import Controller
+from lightwell.controllers.exposure import ExposurePlan
+from lightwell.controllers.registry import register
+from lightwell.controllers.types import Decision, Observation
 
 
 class BuiltinParams(BaseModel):

@@ -29,7 +29,8 @@ Algorithm 1 of seed 000, with these readings of what the paper leaves open:
   the cameras are out of budget, and falls (to 0 in a well-lit scene, Table II) while they have
   budget left. At the fixed point the camera sits at e_ref with X̃ = T: the least duty.
 * **What the paper leaves to real cameras** (issue 14). Each camera has a light model
-  (:mod:`controllers.light_model`), fitted online on its own frames — brightness, exposure value
+  (:mod:`lightwell.controllers.light_model`), fitted online on its own frames — brightness,
+  exposure value
   and the duty that lit the frame (``Observation.duty``, the light's status over the exposure
   window) — as X̃ = c·(e·L(d))^κ with L(d) = A + B·max(d − d₀, 0):
 
@@ -47,7 +48,8 @@ Algorithm 1 of seed 000, with these readings of what the paper leaves open:
     exposure loops no longer fight the light at start-up.
   - *Timing* (``align_light``): the cycles from a command to the frame that shows it, for the
     settings and for the duty, are measured from the frames' metadata
-    (:mod:`controllers.actuation`); a duty decision is held back by their difference so that it
+    (:mod:`lightwell.controllers.actuation`); a duty decision is held back by their difference so
+    that it
     lands on the frame its feed-forward does.
   - *Caution*: while a camera has not yet shown the LED's effect the duty rises by at most
     ``probe_step_stops`` of (d + floor) a cycle, and a step is shortened (to half at most) until
@@ -69,14 +71,14 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from controllers import metrics
-from controllers.actuation import LagEstimator
-from controllers.base import ControlConfig, Controller
-from controllers.exposure import MAX_STAGES, ExposurePlan, Stage, exposure_value_us
-from controllers.light_model import LightModel
-from controllers.pid import PIDGains, WindowedPID
-from controllers.registry import register
-from controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers import metrics
+from lightwell.controllers.actuation import LagEstimator
+from lightwell.controllers.base import ControlConfig, Controller
+from lightwell.controllers.exposure import MAX_STAGES, ExposurePlan, Stage, exposure_value_us
+from lightwell.controllers.light_model import LightModel
+from lightwell.controllers.pid import PIDGains, WindowedPID
+from lightwell.controllers.registry import register
+from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 Priority = Literal["exposure-gain-light", "exposure-light-gain"]
 EXPOSURE_LAG_PRIOR = 2  # cycles from settings sent to the frame showing them (seed 001: 2)

@@ -14,8 +14,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.flicker import avoid_flicker
-from controllers.types import CameraSettings
+from lightwell.controllers.flicker import avoid_flicker
+from lightwell.controllers.types import CameraSettings
 
 
 def exposure_value_us(exposure_us: float, gain_db: float) -> float:
@@ -143,7 +143,7 @@ class ExposurePlan(BaseModel):
         """(exposure_us, gain_db) for exposure value ``value_us``, clamped to the limits; a time
         above the motion cap (``limits.motion_cap_us``) cut to it, the gain making up; with a
         mains frequency in the limits, times of at least its half-period are whole multiples
-        of it (:func:`controllers.flicker.avoid_flicker`)."""
+        of it (:func:`lightwell.controllers.flicker.avoid_flicker`)."""
         if not math.isfinite(value_us):
             raise ValueError(f"exposure value must be finite, got {value_us!r}")
         return avoid_flicker(self._motion_cap(self._split(value_us)), self.limits.mains_hz,

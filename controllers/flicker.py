@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.types import CameraSettings
+from lightwell.controllers.types import CameraSettings
 
 MAINS_HZ = (50, 60)
 

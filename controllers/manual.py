@@ -6,10 +6,10 @@ from collections.abc import Sequence
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from controllers.base import Controller
-from controllers.exposure import ExposureLimits
-from controllers.registry import register
-from controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.base import Controller
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.registry import register
+from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 
 class ManualParams(BaseModel):

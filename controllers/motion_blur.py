@@ -31,7 +31,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.exposure import ExposureLimits
+from lightwell.controllers.exposure import ExposureLimits
 
 MAX_SPEED_MPS = 20.0
 MAX_YAW_RATE_DEG_S = 720.0

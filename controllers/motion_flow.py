@@ -3,7 +3,8 @@
 Seed 001, Section IV-F-1, cites Han et al., who "use the median of optical flow motion as an
 indicator to limit the maximum exposure time". Here corners (Shi–Tomasi) of one standard frame —
 the strongest in each cell of a ``grid`` × ``grid`` division of the image, so that the median
-weighs the image's area as the exposure cap's image speed does (:mod:`controllers.motion_blur`),
+weighs the image's area as the exposure cap's image speed does
+(:mod:`lightwell.controllers.motion_blur`),
 not only its brightest, most textured (nearest) parts — are tracked from each standard frame to
 the next with pyramidal Lucas–Kanade and back again; tracks that do not return within
 ``fb_tol_px`` are dropped (occlusions, noise, the aperture problem). After ``span`` frames the

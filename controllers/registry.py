@@ -10,15 +10,15 @@ import importlib
 from collections.abc import Mapping
 from typing import Any
 
-from controllers.base import ControlConfig, Controller
+from lightwell.controllers.base import ControlConfig, Controller
 
 _BUILTIN_MODULES = (
-    "controllers.consensus",
-    "controllers.builtin",
-    "controllers.manual",
-    "controllers.bracketing",
-    "controllers.baselines.shim",
-    "controllers.baselines.kim",
+    "lightwell.controllers.consensus",
+    "lightwell.controllers.builtin",
+    "lightwell.controllers.manual",
+    "lightwell.controllers.bracketing",
+    "lightwell.controllers.baselines.shim",
+    "lightwell.controllers.baselines.kim",
 )
 
 _registry: dict[str, type[Controller]] = {}

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-from controllers.crf import N_LEVELS, ResponseCurve
+from lightwell.controllers.crf import N_LEVELS, ResponseCurve
 
 
 def _check_exposure(name: str, value: float) -> float:

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from controllers.metrics import median_from_histogram
+from lightwell.controllers.metrics import median_from_histogram
 
 #: RGGB channel names and their (row, column) offset inside each 2×2 cell.
 CHANNELS: dict[str, tuple[int, int]] = {"R": (0, 0), "G1": (0, 1), "G2": (1, 0), "B": (1, 1)}

@@ -24,20 +24,20 @@ from typing import Any
 import viser
 from viser import _messages as viser_messages
 
-from backend.control_state import ControlState
-from backend.rig_geometry import rig_geometry
-from backend.service import RUN_SHUTDOWN_EVENT, Service
-from backend.telemetry import Event, Telemetry, Thumbnail
-from controllers import registry
-from controllers.exposure import ExposurePlan
-from frontend.panel_controls import ControlsPanel
-from frontend.panel_curves import CurvesPanel
-from frontend.panel_gp import GpPanel
-from frontend.panel_runs import RunsPanel
-from frontend.panel_scene3d import Scene3dPanel
-from frontend.panel_status import StatusPanel
-from frontend.panel_thumbnails import ThumbnailPanel
-from frontend.viser_guard import guard_viser
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.rig_geometry import rig_geometry
+from lightwell.backend.service import RUN_SHUTDOWN_EVENT, Service
+from lightwell.backend.telemetry import Event, Telemetry, Thumbnail
+from lightwell.controllers import registry
+from lightwell.controllers.exposure import ExposurePlan
+from lightwell.frontend.panel_controls import ControlsPanel
+from lightwell.frontend.panel_curves import CurvesPanel
+from lightwell.frontend.panel_gp import GpPanel
+from lightwell.frontend.panel_runs import RunsPanel
+from lightwell.frontend.panel_scene3d import Scene3dPanel
+from lightwell.frontend.panel_status import StatusPanel
+from lightwell.frontend.panel_thumbnails import ThumbnailPanel
+from lightwell.frontend.viser_guard import guard_viser
 
 NOTIFY_LEVELS = ("warning", "error")
 RUN_EVENTS = ("run-start", "run-stop", "run-aborted", RUN_SHUTDOWN_EVENT)

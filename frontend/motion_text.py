@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from backend.loop.motion_watch import MotionReport
-from frontend.markup import md_text
+from lightwell.backend.loop.motion_watch import MotionReport
+from lightwell.frontend.markup import md_text
 
 
 def motion_markdown(motion: dict[str, Any] | None) -> str:

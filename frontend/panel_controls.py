@@ -17,10 +17,10 @@ from typing import Any
 
 import viser
 
-from backend.control_state import ControlState
-from backend.service import Service
-from controllers import registry
-from frontend._common import PERCENT, US_PER_MS
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.service import Service
+from lightwell.controllers import registry
+from lightwell.frontend._common import PERCENT, US_PER_MS
 
 MANUAL = "manual"
 GAIN_STEP_DB = 0.1

@@ -13,9 +13,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import viser
 
-from backend.hub import TelemetryHub
-from backend.telemetry import CameraSample
-from frontend._common import (
+from lightwell.backend.hub import TelemetryHub
+from lightwell.backend.telemetry import CameraSample
+from lightwell.frontend._common import (
     NO_LEGEND,
     PADDING,
     PERCENT,

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import viser
 
-from backend.telemetry import Diagnostics
-from controllers.exposure import ExposurePlan
-from frontend._common import (
+from lightwell.backend.telemetry import Diagnostics
+from lightwell.controllers.exposure import ExposurePlan
+from lightwell.frontend._common import (
     NO_LEGEND,
     PADDING,
     US_PER_MS,
@@ -33,7 +33,7 @@ from frontend._common import (
     x_series,
     y_axis,
 )
-from frontend.markup import md_text
+from lightwell.frontend.markup import md_text
 
 X_LABEL = "exposure value e = t·10^(g/20) (ms)"
 MEAN_COLOUR, BAND_COLOUR, CHOSEN_COLOUR = "#1f77b4", "#9ecae1", "#000"

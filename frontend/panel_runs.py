@@ -15,9 +15,9 @@ import numpy as np
 import viser
 from sqlalchemy import Engine
 
-from backend import storage
-from backend.service import RUN_SHUTDOWN_EVENT, Service
-from frontend._common import (
+from lightwell.backend import storage
+from lightwell.backend.service import RUN_SHUTDOWN_EVENT, Service
+from lightwell.frontend._common import (
     NO_LEGEND,
     PADDING,
     PERCENT,
@@ -29,7 +29,7 @@ from frontend._common import (
     x_series,
     y_axis,
 )
-from frontend.markup import md_text
+from lightwell.frontend.markup import md_text
 
 RECENT = 10
 DUTY_COLOUR, POWER_COLOUR = "#e6a700", "#d62728"

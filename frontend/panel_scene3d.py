@@ -1,5 +1,5 @@
 """The 3D view: the rig in its conduit — camera frusta showing their live images, and the wall
-as a point cloud coloured by the cameras (:mod:`frontend.wall_cloud`).
+as a point cloud coloured by the cameras (:mod:`lightwell.frontend.wall_cloud`).
 
 It fills viser's 3D canvas behind the panels, switched on in its tab; the vignette stripes
 of seed 000's Fig. 6 appear on the wall when vignette correction is turned off in Control.
@@ -16,11 +16,11 @@ import numpy as np
 import viser
 import viser.transforms as tf
 
-from backend.rig_geometry import RigGeometry
-from backend.telemetry import Thumbnail
-from frontend._common import decode_rgb
-from frontend.panel_thumbnails import card
-from frontend.wall_cloud import WallCloud, mount_geometry
+from lightwell.backend.rig_geometry import RigGeometry
+from lightwell.backend.telemetry import Thumbnail
+from lightwell.frontend._common import decode_rgb
+from lightwell.frontend.panel_thumbnails import card
+from lightwell.frontend.wall_cloud import WallCloud, mount_geometry
 
 FRUSTUM_RGB = {"camera": (40, 40, 40), "master": (255, 127, 14), "offline": (214, 39, 40)}
 FRUSTUM_IMAGE_WIDTH = 160

@@ -7,10 +7,10 @@ from collections.abc import Iterable
 
 import viser
 
-from backend.service import Service
-from backend.telemetry import Event, LoopStatus
-from frontend.markup import md_text
-from frontend.motion_text import motion_markdown
+from lightwell.backend.service import Service
+from lightwell.backend.telemetry import Event, LoopStatus
+from lightwell.frontend.markup import md_text
+from lightwell.frontend.motion_text import motion_markdown
 
 EVENTS_SHOWN = 12
 _ICON = {"info": "", "warning": "**WARNING**", "error": "**ERROR**"}

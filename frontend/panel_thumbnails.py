@@ -19,9 +19,9 @@ import cv2
 import numpy as np
 import viser
 
-from backend.telemetry import Thumbnail
-from frontend._common import B_EXPLAINED, decode_rgb, fmt_exposure
-from frontend.markup import md_text
+from lightwell.backend.telemetry import Thumbnail
+from lightwell.frontend._common import B_EXPLAINED, decode_rgb, fmt_exposure
+from lightwell.frontend.markup import md_text
 
 PLACEHOLDER_SHAPE = (138, 200, 3)
 TILE_MAX_WIDTH = 240  # px: a tile wider than this is shrunk (the panel is narrower anyway)

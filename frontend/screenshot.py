@@ -1,7 +1,8 @@
 """Regenerate the README's dashboard screenshot — the only thing that writes it (tests write
 their screenshots under ``artifacts/``)::
 
-    python -m frontend.screenshot docs/dashboard.png [--width 1440 --height 900 --settle-s 20]
+    python -m lightwell.frontend.screenshot docs/dashboard.png [--width 1440 --height 900
+    --settle-s 20]
 
 It runs the simulated rig in a temporary data folder (nothing of ``./data`` is touched), serves
 the API app with the dashboard relayed at ``/`` on a free loopback port, opens it in headless
@@ -57,12 +58,12 @@ def served_dashboard(data_dir: Path) -> Iterator[str]:
     mounts them, on a free loopback port: yields its URL."""
     import uvicorn
 
-    from backend.api.app import create_app
-    from backend.api.dashboard_mount import attach_dashboard
-    from backend.bench.loadgen import free_port
-    from backend.rig import default_rig
-    from backend.service import Service
-    from backend.settings import Settings
+    from lightwell.backend.api.app import create_app
+    from lightwell.backend.api.dashboard_mount import attach_dashboard
+    from lightwell.backend.bench.loadgen import free_port
+    from lightwell.backend.rig import default_rig
+    from lightwell.backend.service import Service
+    from lightwell.backend.settings import Settings
 
     rig = default_rig()
     if rig.sim is not None:
@@ -135,7 +136,7 @@ def take(out: Path, width: int = 1440, height: int = 900, settle_s: float = 20.0
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m frontend.screenshot",
+    parser = argparse.ArgumentParser(prog="python -m lightwell.frontend.screenshot",
                                      description="Screenshot the dashboard on the simulated rig.")
     parser.add_argument("out", type=Path, help="PNG to write, e.g. docs/dashboard.png")
     parser.add_argument("--width", type=int, default=1440)

@@ -28,7 +28,7 @@ from typing import Any
 import viser
 import websockets.asyncio.server
 
-from backend.api.relay import RELAY_SECRET_HEADER
+from lightwell.backend.api.relay import RELAY_SECRET_HEADER
 
 
 class GuardError(RuntimeError):

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from backend.rig import CameraMount
-from backend.rig_geometry import RigGeometry
-from hardware.sim.optics import CameraGeometry, cylinder_hits
+from lightwell.backend.rig import CameraMount
+from lightwell.backend.rig_geometry import RigGeometry
+from lightwell.hardware.sim.optics import CameraGeometry, cylinder_hits
 
 NO_IMAGE_RGB = (70, 70, 70)
 

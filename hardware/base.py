@@ -1,7 +1,7 @@
 """The interfaces every camera and light backend implements, and the hardware error tree.
 
 Backends (the simulator, Aravis GigE Vision cameras, the Talon SRX over CAN) are chosen by name in
-the rig file (see :mod:`hardware.registry`); the simulator is a backend like the others.
+the rig file (see :mod:`lightwell.hardware.registry`); the simulator is a backend like the others.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from controllers.types import CameraSettings
+from lightwell.controllers.types import CameraSettings
 
 
 class HardwareError(Exception):

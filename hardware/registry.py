@@ -17,7 +17,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from hardware.base import HardwareError, MissingDependency
+from lightwell.hardware.base import HardwareError, MissingDependency
 
 
 @dataclass(frozen=True)
@@ -48,20 +48,21 @@ class Backend:
 
 
 _BACKENDS = {
-    ("camera", "sim"): Backend("camera", "sim", "hardware.sim.camera:SimCamera",
-                               "hardware.sim.camera:SimCameraConfig", "numpy and opencv"),
+    ("camera", "sim"): Backend("camera", "sim", "lightwell.hardware.sim.camera:SimCamera",
+                               "lightwell.hardware.sim.camera:SimCameraConfig", "numpy and opencv"),
     ("camera", "emulated"): Backend(
-        "camera", "emulated", "hardware.emulated.params:open_camera",
-        "hardware.emulated.params:EmulatedParams", "numpy and opencv"),
+        "camera", "emulated", "lightwell.hardware.emulated.params:open_camera",
+        "lightwell.hardware.emulated.params:EmulatedParams", "numpy and opencv"),
     ("camera", "aravis"): Backend(
-        "camera", "aravis", "hardware.aravis:open_camera", "hardware.aravis.params:AravisParams",
+        "camera", "aravis", "lightwell.hardware.aravis:open_camera",
+        "lightwell.hardware.aravis.params:AravisParams",
         "Aravis and PyGObject: apt-get install libaravis-0.8-0 gir1.2-aravis-0.8 "
         "libgirepository1.0-dev libcairo2-dev pkg-config && pip install 'PyGObject<3.51'"),
-    ("light", "sim"): Backend("light", "sim", "hardware.sim.light:SimLight",
-                              "hardware.sim.light:SimLightConfig", "numpy"),
+    ("light", "sim"): Backend("light", "sim", "lightwell.hardware.sim.light:SimLight",
+                              "lightwell.hardware.sim.light:SimLightConfig", "numpy"),
     ("light", "talon-srx"): Backend(
-        "light", "talon-srx", "hardware.talon.light:TalonSrxLight",
-        "hardware.talon.light:TalonSrxParams",
+        "light", "talon-srx", "lightwell.hardware.talon.light:TalonSrxLight",
+        "lightwell.hardware.talon.light:TalonSrxParams",
         "python-can and cantools: pip install python-can cantools"),
 }
 

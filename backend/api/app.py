@@ -16,7 +16,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.api import (
+from lightwell.backend.api import (
     redact,
     routes_calibrations,
     routes_cameras,
@@ -26,12 +26,12 @@ from backend.api import (
     routes_status,
     ws,
 )
-from backend.api.allow import AllowHeaderMiddleware
-from backend.api.deps import AUTH_RESPONSES, ReadDep
-from backend.api.docs import mount_offline_docs
-from backend.api.guard import Guard, document_refusals
-from backend.jsonsafe import json_safe
-from backend.service import Service
+from lightwell.backend.api.allow import AllowHeaderMiddleware
+from lightwell.backend.api.deps import AUTH_RESPONSES, ReadDep
+from lightwell.backend.api.docs import mount_offline_docs
+from lightwell.backend.api.guard import Guard, document_refusals
+from lightwell.backend.jsonsafe import json_safe
+from lightwell.backend.service import Service
 
 PREFIX = "/api/v1"
 _FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*")

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from fastapi import FastAPI
 
-from backend.service import Service
+from lightwell.backend.service import Service
 
 
 def attach_dashboard(app: FastAPI, service: Service) -> None:
-    from backend.api.deps import token_ok
-    from backend.api.relay import mount_dashboard_relay
-    from frontend.dashboard import Dashboard
+    from lightwell.backend.api.deps import token_ok
+    from lightwell.backend.api.relay import mount_dashboard_relay
+    from lightwell.frontend.dashboard import Dashboard
 
     dashboard = Dashboard(service, host="127.0.0.1", port=service.settings.viser_port)
     dashboard.start()

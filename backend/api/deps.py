@@ -17,8 +17,8 @@ from typing import Annotated, Literal
 from fastapi import Depends, HTTPException, Request, Security, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from backend.service import Service
-from backend.settings import Settings
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
 
 Access = Literal["none", "read", "write"]
 

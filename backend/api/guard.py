@@ -35,8 +35,8 @@ from urllib.parse import urlsplit
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.deps import access_of, bearer_of, needs_token
-from backend.settings import Settings
+from lightwell.backend.api.deps import access_of, bearer_of, needs_token
+from lightwell.backend.settings import Settings
 
 API = "/api/"
 OPEN_PATHS = frozenset({"/api/v1/health", "/api/v1/ready"})

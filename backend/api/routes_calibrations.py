@@ -6,9 +6,9 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, status
 
-from backend import storage
-from backend.api.deps import ServiceDep, TokenDep
-from backend.api.schemas import Accepted, CalibrationOut, CaptureIn
+from lightwell.backend import storage
+from lightwell.backend.api.deps import ServiceDep, TokenDep
+from lightwell.backend.api.schemas import Accepted, CalibrationOut, CaptureIn
 
 router = APIRouter(tags=["calibrations"])
 

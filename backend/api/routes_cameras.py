@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Path, Response, status
 
-from backend.api.deps import ServiceDep
-from backend.api.schemas import CameraOut
+from lightwell.backend.api.deps import ServiceDep
+from lightwell.backend.api.schemas import CameraOut
 
 router = APIRouter(tags=["cameras"])
 CameraId = Path(min_length=1, max_length=64)

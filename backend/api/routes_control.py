@@ -6,10 +6,16 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, status
 
-from backend.api.deps import ServiceDep, TokenDep
-from backend.api.schemas import ControlOut, ControlUpdate, DutyIn, LightOut, ManualSettings
-from backend.control_state import ControlState
-from controllers import registry
+from lightwell.backend.api.deps import ServiceDep, TokenDep
+from lightwell.backend.api.schemas import (
+    ControlOut,
+    ControlUpdate,
+    DutyIn,
+    LightOut,
+    ManualSettings,
+)
+from lightwell.backend.control_state import ControlState
+from lightwell.controllers import registry
 
 router = APIRouter(tags=["control"])
 

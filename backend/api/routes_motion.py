@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from backend.api.deps import ServiceDep, TokenDep
-from backend.loop.motion_watch import MotionReport
-from controllers.motion_blur import Motion
+from lightwell.backend.api.deps import ServiceDep, TokenDep
+from lightwell.backend.loop.motion_watch import MotionReport
+from lightwell.controllers.motion_blur import Motion
 
 router = APIRouter(tags=["motion"])
 

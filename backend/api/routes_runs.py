@@ -8,9 +8,9 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, HTTPException, Path, Query, status
 from fastapi.responses import StreamingResponse
 
-from backend import jsonsafe, storage
-from backend.api.deps import ServiceDep, TokenDep
-from backend.api.schemas import RunIn, RunOut
+from lightwell.backend import jsonsafe, storage
+from lightwell.backend.api.deps import ServiceDep, TokenDep
+from lightwell.backend.api.schemas import RunIn, RunOut
 
 router = APIRouter(tags=["runs"])
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse, PlainTextResponse
 
-from backend.api.deps import AUTH_RESPONSES, ReadDep, ServiceDep
-from backend.api.schemas import Health, Ready
-from backend.jsonsafe import json_safe
+from lightwell.backend.api.deps import AUTH_RESPONSES, ReadDep, ServiceDep
+from lightwell.backend.api.schemas import Health, Ready
+from lightwell.backend.jsonsafe import json_safe
 
 router = APIRouter(tags=["status"])
 

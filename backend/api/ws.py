@@ -14,9 +14,9 @@ from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
-from backend import jsonsafe
-from backend.api.deps import token_ok
-from backend.telemetry import TOPICS, Telemetry
+from lightwell.backend import jsonsafe
+from lightwell.backend.api.deps import token_ok
+from lightwell.backend.telemetry import TOPICS, Telemetry
 
 router = APIRouter()
 QUEUE_SIZE = 1000

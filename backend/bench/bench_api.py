@@ -6,8 +6,8 @@ import os
 
 import psutil
 
-from backend.bench.loadgen import cpu_hogs, run_load, served, status
-from backend.bench.registry import BenchResult, benchmark
+from lightwell.backend.bench.loadgen import cpu_hogs, run_load, served, status
+from lightwell.backend.bench.registry import BenchResult, benchmark
 
 #: The simulated rig's resolution for these benchmarks (``LIGHTWELL_BENCH_RESOLUTION``, WxH):
 #: four 1604×1100 cameras cost about 1.2 cores of rendering alone at 30 Hz on this 2-core

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms
-from controllers.bracket_fit import Seed, downsample, fit_step
-from controllers.crf import ResponseCurve
-from controllers.gpr import GPParams
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms
+from lightwell.controllers.bracket_fit import Seed, downsample, fit_step
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.gpr import GPParams
 
 
 def _step_ms(height: int, width: int) -> BenchResult:

@@ -1,21 +1,22 @@
 """Loop overhead: one cycle of the service's loop with four cameras, without the cost of
 producing the frames — the simulator's rendering (the time inside ``grab``) is not counted at
-1604×1100, and at the real sensor size the frames are replayed (:mod:`backend.bench.replay`).
+1604×1100, and at the real sensor size the frames are replayed
+(:mod:`lightwell.backend.bench.replay`).
 Both run at the worker's priority (``worker_priority``), as the loop does in the service."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
-from backend.bench.replay import ReplayCamera
-from backend.control_state import ControlState
-from backend.loop.engine import ControlLoop
-from controllers.exposure import ExposureLimits
-from controllers.types import CameraSettings
-from hardware.sim.clock import SimClock
-from hardware.sim.light import SimLight
-from hardware.sim.scenarios import build_rig
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
+from lightwell.backend.bench.replay import ReplayCamera
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.loop.engine import ControlLoop
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.light import SimLight
+from lightwell.hardware.sim.scenarios import build_rig
 
 CYCLES, WARMUP = 150, 10
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms
-from controllers.metrics import brightness, gradient_magnitude
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms
+from lightwell.controllers.metrics import brightness, gradient_magnitude
 
 SHAPE = (2200, 3208)
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
-from controllers.types import CameraSettings
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
+from lightwell.controllers.types import CameraSettings
 
 
 @benchmark("sim-render-1604x1100", target="<= 15 ms")
@@ -13,7 +13,7 @@ def bench_render_1604x1100() -> BenchResult:
     """One 1604×1100 BayerRG8 frame of a side camera in the dark conduit: moving texture with
     motion blur (2 m/s), LED at duty 0.4, 6000 µs / 17 dB with noise, gamma LUT. The reference is
     the plain float64 sensor chain on the same scene (max_abs_diff in 12-bit DN)."""
-    from hardware.sim.scenarios import build_rig
+    from lightwell.hardware.sim.scenarios import build_rig
 
     rig = build_rig("dark-conduit", cameras=1, resolution=(1604, 1100), seed=0)
     rig.scene.speed_mps = 2.0  # fast enough that the motion-blur path runs (≈ 4.5 px)

@@ -14,8 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms
-from backend.storage import BatchWriter, CameraSample, LightSample, open_database, start_run
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms
+from lightwell.backend.storage import (
+    BatchWriter,
+    CameraSample,
+    LightSample,
+    open_database,
+    start_run,
+)
 
 CAMERAS = 4
 RATE_HZ = 30.0
@@ -82,7 +88,7 @@ def bench_storage_size_24h() -> BenchResult:
     """The database size the rig's 4 × 30 Hz produce: one hour of samples written to a real
     SQLite file (in a run), measured, then extrapolated to 24 h in a run (size is linear in
     rows), and 24 h idle under the default retention (only the last ``idle_s`` is kept)."""
-    from backend.storage.retention import RetentionPolicy
+    from lightwell.backend.storage.retention import RetentionPolicy
 
     hour_frames = int(RATE_HZ * 3600)
     with tempfile.TemporaryDirectory() as tmp:

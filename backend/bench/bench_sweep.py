@@ -6,15 +6,15 @@ from __future__ import annotations
 import os
 import time
 
-from backend.bench.registry import BenchResult, benchmark
+from lightwell.backend.bench.registry import BenchResult, benchmark
 
 
 @benchmark("sweep-scaling", target="overhead per task <= 10 % of the sequential run")
 def bench_sweep_scaling() -> BenchResult:
-    from backend.evaluate.matrix import run_matrix
-    from backend.evaluate.runner import RunSpec
-    from backend.sweep import ray_env
-    from backend.sweep.sweep import sweep
+    from lightwell.backend.evaluate.matrix import run_matrix
+    from lightwell.backend.evaluate.runner import RunSpec
+    from lightwell.backend.sweep import ray_env
+    from lightwell.backend.sweep.sweep import sweep
 
     ray = ray_env.require("ray")
     n = int(os.environ.get("LIGHTWELL_BENCH_RUNS", "8"))

@@ -12,9 +12,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
-from controllers.crf import ResponseCurve
-from controllers.synthesis import apply_lut, synthesis_luts, synthesize, synthesize_reference
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms, worker_priority
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.synthesis import (
+    apply_lut,
+    synthesis_luts,
+    synthesize,
+    synthesize_reference,
+)
 
 _MEMORIAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "memorial"
 WIDTH, HEIGHT = 512, 384

@@ -6,8 +6,8 @@ import time
 
 import numpy as np
 
-from backend.bench.registry import BenchResult, benchmark, median_ms
-from controllers.vignette import VignetteCorrector, VignetteModel, apply_reference
+from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms
+from lightwell.controllers.vignette import VignetteCorrector, VignetteModel, apply_reference
 
 SHAPE = (2200, 3208)
 

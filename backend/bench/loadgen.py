@@ -83,7 +83,8 @@ def served(resolution: tuple[int, int], dashboard: bool = False) -> Iterator[str
         port = free_port()
         env = {**os.environ, "LIGHTWELL_DATA_DIR": tmp, "LIGHTWELL_PORT": str(port),
                "LIGHTWELL_DASHBOARD": "true" if dashboard else "false"}
-        proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--rig", str(rig)],
+        proc = subprocess.Popen([sys.executable, "-m", "lightwell.backend.cli",
+                                 "serve", "--rig", str(rig)],
                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 preexec_fn=_die_with_parent)
         base = f"http://127.0.0.1:{port}"

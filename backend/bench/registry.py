@@ -81,7 +81,7 @@ def worker_priority() -> Iterator[dict[str, Any]]:
     a session of its own at autogroup nice -10, nice -10, where permitted), then go back to
     the nice values before (the session stays: services started afterwards get one like any
     process started from a new terminal). The dict says what was in force, for the extras."""
-    from backend.worker.priority import AUTOGROUP, raise_priority
+    from lightwell.backend.worker.priority import AUTOGROUP, raise_priority
 
     before = os.getpriority(os.PRIO_PROCESS, 0)
     got = raise_priority()
@@ -100,14 +100,14 @@ def _load() -> None:
     global _loaded
     if _loaded:
         return
-    import backend.bench as package
-    from backend.runtime import single_threaded_blas
+    import lightwell.backend.bench as package
+    from lightwell.backend.runtime import single_threaded_blas
 
     single_threaded_blas()  # as the worker runs (see backend/runtime.py)
 
     for info in pkgutil.iter_modules(package.__path__):
         if info.name.startswith("bench_"):
-            importlib.import_module(f"backend.bench.{info.name}")
+            importlib.import_module(f"lightwell.backend.bench.{info.name}")
     _loaded = True
 
 

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controllers.types import CameraSettings
-from hardware.base import Camera, CameraError, Frame
-from hardware.sim.clock import SimClock
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import Camera, CameraError, Frame
+from lightwell.hardware.sim.clock import SimClock
 
 
 class ReplayCamera(Camera):

@@ -2,7 +2,8 @@
 
 A simulated view knows its exact image speed — the median over the image of the image motion's
 magnitude, from its own geometry and the robot's motion at that instant
-(:meth:`hardware.sim.scene_base.SceneView.image_speed_px_s`) — so a frame's blur in pixels is
+(:meth:`lightwell.hardware.sim.scene_base.SceneView.image_speed_px_s`) — so a frame's blur in
+pixels is
 that speed at the frame's scene time times the frame's exposure time.
 """
 

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import typer
 
-from backend.evaluate.report import (
+from lightwell.backend.evaluate.report import (
     format_runs,
     format_summaries,
     progress_printer,
     target_checks,
 )
-from backend.evaluate.results import dumps
-from backend.evaluate.runner import RunResult, RunSpec, evaluate_run
+from lightwell.backend.evaluate.results import dumps
+from lightwell.backend.evaluate.runner import RunResult, RunSpec, evaluate_run
 
 
 @dataclass(frozen=True)
@@ -41,10 +41,10 @@ class EvaluateOptions:
 
 def choices_text() -> str:
     """The names ``--scenario``, ``--mode``, ``--variant`` and ``--matrix`` accept."""
-    from backend.evaluate.matrix import available_matrices
-    from controllers import registry
-    from hardware.sim.scenarios import SCENARIOS
-    from hardware.sim.variant import PRESETS
+    from lightwell.backend.evaluate.matrix import available_matrices
+    from lightwell.controllers import registry
+    from lightwell.hardware.sim.scenarios import SCENARIOS
+    from lightwell.hardware.sim.variant import PRESETS
 
     return "\n\n".join([
         f"Scenarios: {', '.join(SCENARIOS)}.",
@@ -57,11 +57,11 @@ def choices_text() -> str:
 
 def _missing_data(name: str, scene: str | None, stack: Path | None) -> str | None:
     """Why scenario ``name`` cannot run here (its radiance map or stack is absent), or None."""
-    from hardware.sim.scenarios import SCENARIOS
+    from lightwell.hardware.sim.scenarios import SCENARIOS
 
     sc = SCENARIOS[name]
     if sc.scene_kind == "emulated":
-        from hardware.emulated import default_stack_dir
+        from lightwell.hardware.emulated import default_stack_dir
 
         folder = stack if stack is not None else default_stack_dir(name)
         if not folder.is_dir():
@@ -89,15 +89,15 @@ def _left_out(scenarios: list[str], opts: EvaluateOptions, explicit: bool) -> li
 
 
 def _stack_for(scenario: str, stack: Path | None) -> Path | None:
-    from hardware.sim.scenarios import SCENARIOS
+    from lightwell.hardware.sim.scenarios import SCENARIOS
 
     return stack if SCENARIOS[scenario].scene_kind == "emulated" else None
 
 
 def _check_names(opts: EvaluateOptions) -> None:
-    from controllers import registry
-    from hardware.sim.scenarios import SCENARIOS
-    from hardware.sim.variant import PRESETS
+    from lightwell.controllers import registry
+    from lightwell.hardware.sim.scenarios import SCENARIOS
+    from lightwell.hardware.sim.variant import PRESETS
 
     for flag, values, known in (("--scenario", opts.scenarios, list(SCENARIOS)),
                                 ("--mode", opts.modes, registry.names()),
@@ -109,7 +109,7 @@ def _check_names(opts: EvaluateOptions) -> None:
 
 def _least_duties(specs: list[RunSpec]) -> dict[tuple[str, int], float]:
     """dark-conduit's least feasible duty for each (variant, seed) pid-consensus runs with."""
-    from backend.evaluate.feasible import least_feasible_duty
+    from lightwell.backend.evaluate.feasible import least_feasible_duty
 
     out: dict[tuple[str, int], float] = {}
     for s in specs:
@@ -130,7 +130,7 @@ def run_evaluate(opts: EvaluateOptions) -> None:
     scenarios = _left_out(named, opts, explicit=True)
     if not scenarios:
         raise typer.BadParameter("give --scenario NAME, --matrix NAME or --compare")
-    from hardware.sim.variant import CameraVariant, get_variant
+    from lightwell.hardware.sim.variant import CameraVariant, get_variant
 
     variants = [get_variant(v) for v in opts.variants] or [CameraVariant()]
     specs = [RunSpec(scenario=sc, mode=m, variant=v, seed=opts.seed or 0,
@@ -151,8 +151,8 @@ def run_evaluate(opts: EvaluateOptions) -> None:
 
 
 def _run_matrix(opts: EvaluateOptions) -> None:
-    from backend.evaluate.matrix import MatrixError, load_matrix
-    from backend.evaluate.summary import summarize_modes
+    from lightwell.backend.evaluate.matrix import MatrixError, load_matrix
+    from lightwell.backend.evaluate.summary import summarize_modes
 
     name = opts.matrix or "default"
     try:

@@ -4,7 +4,7 @@ With every camera at its caps (exposure and gain), the least duty at which *ever
 vignette-corrected brightness reaches the target — what an ideal adaptive light would use
 (seed 000, Section IV-E). Found by bisection at several instants of the run; the median is
 reported. Frames are rendered without noise and read at the camera's true bit depth (as the
-references of :mod:`backend.evaluate.reference` are), under the run's camera variant.
+references of :mod:`lightwell.backend.evaluate.reference` are), under the run's camera variant.
 """
 
 from __future__ import annotations
@@ -13,15 +13,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from backend.evaluate.pixels import evaluation_luma
-from backend.evaluate.run import scenario_limits
-from backend.loop.observe import Observer
-from controllers import metrics
-from controllers.types import CameraSettings
-from hardware.sim.scenarios import build_rig
+from lightwell.backend.evaluate.pixels import evaluation_luma
+from lightwell.backend.evaluate.run import scenario_limits
+from lightwell.backend.loop.observe import Observer
+from lightwell.controllers import metrics
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.scenarios import build_rig
 
 if TYPE_CHECKING:
-    from hardware.sim.variant import CameraVariant
+    from lightwell.hardware.sim.variant import CameraVariant
 
 
 def least_feasible_duty(scenario: str, *, cameras: int = 4,

@@ -31,8 +31,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from backend.evaluate.runner import RunResult, RunSpec, evaluate_run
-from hardware.sim.variant import PRESETS, CameraVariant
+from lightwell.backend.evaluate.runner import RunResult, RunSpec, evaluate_run
+from lightwell.hardware.sim.variant import PRESETS, CameraVariant
 
 MATRIX_DIR = Path(__file__).resolve().parent / "matrices"
 
@@ -71,7 +71,7 @@ class Matrix(BaseModel):
     @field_validator("modes")
     @classmethod
     def _modes(cls, modes: list[str]) -> list[str]:
-        from controllers import registry
+        from lightwell.controllers import registry
 
         _names("mode", modes, registry.names())
         return modes
@@ -79,7 +79,7 @@ class Matrix(BaseModel):
     @field_validator("scenarios")
     @classmethod
     def _scenarios(cls, scenarios: list[str]) -> list[str]:
-        from hardware.sim.scenarios import SCENARIOS
+        from lightwell.hardware.sim.scenarios import SCENARIOS
 
         _names("scenario", scenarios, SCENARIOS)
         return scenarios
@@ -100,7 +100,7 @@ class Matrix(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> Matrix:
-        from controllers import registry
+        from lightwell.controllers import registry
 
         names = [v.name for v in self.all_variants()]
         dupes = sorted({n for n in names if names.count(n) > 1})
@@ -129,7 +129,7 @@ class Matrix(BaseModel):
         """A run's length: ``seconds``, else the scenario's own cut to ``max_seconds``."""
         if self.seconds is not None or self.max_seconds is None:
             return self.seconds
-        from hardware.sim.scenarios import SCENARIOS
+        from lightwell.hardware.sim.scenarios import SCENARIOS
 
         own = SCENARIOS[scenario].seconds
         return None if own <= self.max_seconds else self.max_seconds
@@ -137,13 +137,13 @@ class Matrix(BaseModel):
     def unsupported(self) -> list[tuple[str, str, list[str]]]:
         """(scenario, variant, fields) pairs left out: a variant changing what an emulated
         scenario cannot change (its real images have their own response and lens)."""
-        from hardware.sim.scenarios import SCENARIOS
+        from lightwell.hardware.sim.scenarios import SCENARIOS
 
         out = []
         for sc in self.scenarios:
             if SCENARIOS[sc].scene_kind != "emulated":
                 continue
-            from hardware.emulated.rig import unsupported_variant_fields
+            from lightwell.hardware.emulated.rig import unsupported_variant_fields
 
             for var in self.all_variants():
                 fields = list(unsupported_variant_fields(var, SCENARIOS[sc]))

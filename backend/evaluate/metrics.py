@@ -1,6 +1,7 @@
 """The evaluation metrics of ``lightwell evaluate``, judged against references.
 
-Every mode is scored against its *reference* exposure value (:mod:`backend.evaluate.reference`):
+Every mode is scored against its *reference* exposure value
+(:mod:`lightwell.backend.evaluate.reference`):
 the least exposure reaching the target for target-seeking modes, the exposure maximising seed
 001's gradient metric for the others. A run is cut into scored segments, from each abrupt event
 (a light switch, a pan) to the next; without such events the whole run is one segment (the
@@ -17,7 +18,8 @@ stretch before a scenario's first event, the initial convergence, is not scored)
 * ``gradient_error_stops_median`` — the same against reference (b) for every mode, over every
   scored standard frame.
 * ``saturated_pct`` / ``black_pct`` — mean percentage of saturated / black pixels of the standard
-  frames at the camera's true bit depth (:mod:`backend.evaluate.pixels`), per segment and over
+  frames at the camera's true bit depth (:mod:`lightwell.backend.evaluate.pixels`), per segment and
+  over
   every scored segment.
 * ``band_*`` — for target-seeking modes only: the brightness-band figures against the target T
   (settle into ±10 % of T and stay, overshoot beyond T, crossings, mean |X − T| over the
@@ -35,12 +37,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from backend.evaluate.orb import orb_stats
-from backend.evaluate.reference import GRADIENT_DOWNSAMPLE
-from backend.evaluate.results import CameraSegment, RunMetrics, SegmentMetrics
-from backend.evaluate.run import Trace
-from controllers import metrics
-from controllers.exposure import gain_factor
+from lightwell.backend.evaluate.orb import orb_stats
+from lightwell.backend.evaluate.reference import GRADIENT_DOWNSAMPLE
+from lightwell.backend.evaluate.results import CameraSegment, RunMetrics, SegmentMetrics
+from lightwell.backend.evaluate.run import Trace
+from lightwell.controllers import metrics
+from lightwell.controllers.exposure import gain_factor
 
 SETTLE_TOLERANCE_STOPS = 1.0 / 3.0
 MAX_CLIPPED_FRACTION = 0.05

@@ -9,10 +9,11 @@ a visual-odometry consumer reads — not on single sensor sites: at high gain, t
 alone sends dark sites to 0 (dark-conduit at 6000 µs / 17 dB: 4.8 % of sites read 0 while the
 noiseless render has none; 0.5 % of the gray pixels do), so a per-site count would measure the
 gain's noise rather than the exposure. Thresholds follow
-:func:`controllers.metrics.saturation_fractions` (≤ 2 and ≥ 253 on the 8-bit scale); black is
+:func:`lightwell.controllers.metrics.saturation_fractions` (≤ 2 and ≥ 253 on the 8-bit scale);
+black is
 counted above the camera's floor — what it reads without light, its black level through its
 response — which evaluation measures on the noiseless render
-(:meth:`backend.evaluate.reference.ReferenceFinder.measure_floor`).
+(:meth:`lightwell.backend.evaluate.reference.ReferenceFinder.measure_floor`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from controllers import metrics
+from lightwell.controllers import metrics
 
 BLACK_LEVELS_8BIT = 2
 """A pixel within this many 8-bit levels above the black level counts as black."""

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from backend.evaluate.metrics import exposure_values_us, reference_values_us
-from backend.evaluate.run import Trace
+from lightwell.backend.evaluate.metrics import exposure_values_us, reference_values_us
+from lightwell.backend.evaluate.run import Trace
 
 
 def plot_stem(trace: Trace) -> str:

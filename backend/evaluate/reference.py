@@ -10,7 +10,8 @@ each split into exposure time first, then gain, as the caps allow — and finds:
   bisection in log2 exposure. When even the caps fall short, it is the cap and
   ``target_reachable`` is false; when the least exposure already exceeds T, it is the least.
 * (b) ``gradient_ev_us``: the exposure value maximising seed 001's gradient metric (Eq. 5,
-  :func:`controllers.metrics.gradient_magnitude`) of the same luma: a sweep at one-stop steps,
+  :func:`lightwell.controllers.metrics.gradient_magnitude`) of the same luma: a sweep at one-stop
+  steps,
   then a golden-section search in the two stops around the best step.
 
 This is evaluation only: nothing here is visible to a controller.
@@ -25,10 +26,10 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from backend.evaluate.pixels import clip_fractions, evaluation_luma, gray_levels
-from controllers import metrics
-from controllers.exposure import ExposureLimits, ExposurePlan
-from controllers.types import CameraSettings
+from lightwell.backend.evaluate.pixels import clip_fractions, evaluation_luma, gray_levels
+from lightwell.controllers import metrics
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
+from lightwell.controllers.types import CameraSettings
 
 GRADIENT_DOWNSAMPLE = 256
 """Longer side (px) the luma is downsampled to for the gradient metric (the reported metric's)."""

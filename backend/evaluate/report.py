@@ -7,8 +7,8 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from backend.evaluate.runner import RunResult
-from backend.evaluate.summary import SUMMARY_METRICS, ModeSummary, worst_over
+from lightwell.backend.evaluate.runner import RunResult
+from lightwell.backend.evaluate.summary import SUMMARY_METRICS, ModeSummary, worst_over
 
 COLUMNS = ("settle_ms", "exposure_error_stops_median", "exposure_error_stops_p95",
            "saturated_pct", "black_pct", "band_settle_ms", "spread_levels", "mean_duty",
@@ -24,7 +24,7 @@ def progress_printer(label: str) -> Callable[[float], None]:
 
 
 def available_modes(modes: Sequence[str] | None) -> list[str]:
-    from controllers import registry
+    from lightwell.controllers import registry
 
     names = registry.names()
     if modes:

@@ -51,7 +51,7 @@ class SegmentMetrics:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """The metrics of one run (definitions in :mod:`backend.evaluate.metrics`)."""
+    """The metrics of one run (definitions in :mod:`lightwell.backend.evaluate.metrics`)."""
 
     settled: bool
     settle_ms: float | None

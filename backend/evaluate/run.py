@@ -1,9 +1,10 @@
 """Run a controller in closed loop on a built-in scenario, through the service's loop code.
 
 Besides the loop's own records, the run keeps what evaluation needs and controllers never see:
-references computed from the simulator's noiseless render (:mod:`backend.evaluate.tap`), the
+references computed from the simulator's noiseless render (:mod:`lightwell.backend.evaluate.tap`),
+the
 black and saturated fractions of every standard frame at its true bit depth, and the standard
-frames on a common time grid for the ORB counts (:mod:`backend.evaluate.orb`).
+frames on a common time grid for the ORB counts (:mod:`lightwell.backend.evaluate.orb`).
 """
 
 from __future__ import annotations
@@ -16,19 +17,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from backend.control_state import ControlState, updated_state
-from backend.evaluate.orb import FrameGrid
-from backend.evaluate.pixels import clip_fractions, evaluation_luma
-from backend.evaluate.reference import Reference, ReferenceFinder
-from backend.evaluate.tap import ReferenceTap
-from backend.loop.engine import ControlLoop, CycleRecord
-from backend.loop.observe import Observer
-from backend.telemetry import Diagnostics, Event, Telemetry
-from controllers.exposure import ExposureLimits
-from hardware.sim.scenarios import build_rig, get_scenario
+from lightwell.backend.control_state import ControlState, updated_state
+from lightwell.backend.evaluate.orb import FrameGrid
+from lightwell.backend.evaluate.pixels import clip_fractions, evaluation_luma
+from lightwell.backend.evaluate.reference import Reference, ReferenceFinder
+from lightwell.backend.evaluate.tap import ReferenceTap
+from lightwell.backend.loop.engine import ControlLoop, CycleRecord
+from lightwell.backend.loop.observe import Observer
+from lightwell.backend.telemetry import Diagnostics, Event, Telemetry
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.hardware.sim.scenarios import build_rig, get_scenario
 
 if TYPE_CHECKING:
-    from hardware.sim.variant import CameraVariant
+    from lightwell.hardware.sim.variant import CameraVariant
 
 REFERENCE_EVERY_S = 0.1
 """Scene time between two references of a camera (and one at each event)."""
@@ -101,7 +102,7 @@ def _build_rig(scenario: str, *, cameras: int, resolution: tuple[int, int], seed
                stack_dir: Path | None) -> Any:
     """The rig of one run: the simulator's (or, with ``stack_dir``, the emulated one)."""
     if get_scenario(scenario).scene_kind == "emulated":  # real images (hardware/emulated)
-        from hardware.emulated import build_emulated_rig
+        from lightwell.hardware.emulated import build_emulated_rig
 
         return build_emulated_rig(stack_dir, cameras=cameras, resolution=resolution, seed=seed,
                                   variant=variant, scenario=scenario)
@@ -133,8 +134,8 @@ def run_scenario(
     ``variant`` is a camera model the controller is not told (None: the scenario's own);
     ``keep_images`` false skips the ORB grid (the ORB counts then read 0).
     """
-    from backend.runtime import single_threaded_blas, single_threaded_opencv
-    from controllers import registry
+    from lightwell.backend.runtime import single_threaded_blas, single_threaded_opencv
+    from lightwell.controllers import registry
 
     single_threaded_blas()  # as the worker runs (see backend/runtime.py)
     single_threaded_opencv()  # bit-for-bit repeatable metrics

@@ -15,10 +15,10 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.evaluate.metrics import summarize
-from backend.evaluate.results import RunMetrics
-from backend.evaluate.run import run_scenario
-from hardware.sim.variant import CameraVariant
+from lightwell.backend.evaluate.metrics import summarize
+from lightwell.backend.evaluate.results import RunMetrics
+from lightwell.backend.evaluate.run import run_scenario
+from lightwell.hardware.sim.variant import CameraVariant
 
 
 class RunSpec(BaseModel):
@@ -70,7 +70,7 @@ def evaluate_run(spec: RunSpec, *, out_dir: Path | None = None,
     metrics = summarize(trace)
     plots: list[str] = []
     if out_dir is not None:
-        from backend.evaluate.plots import plot_trace
+        from lightwell.backend.evaluate.plots import plot_trace
 
         plots = [str(p) for p in plot_trace(trace, out_dir)]
     return RunResult(spec.scenario, spec.mode, spec.variant.name, spec.seed, trace.seeks_target,

@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from backend.evaluate.runner import RunResult
+from lightwell.backend.evaluate.runner import RunResult
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from backend.evaluate.reference import Reference, ReferenceCamera, ReferenceFinder
-from controllers.types import CameraSettings
-from hardware.base import Camera, Frame
+from lightwell.backend.evaluate.reference import Reference, ReferenceCamera, ReferenceFinder
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import Camera, Frame
 
 _EPS_S = 1e-9
 

@@ -16,12 +16,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from controllers.crf import ResponseCurve
-from controllers.exposure import ExposurePlan
-from controllers.metrics import luma_from_bayer
-from controllers.types import CameraSettings
-from controllers.vignette import VignetteModel, calibrate_flat_field
-from hardware.base import Camera, CameraError, Frame
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.exposure import ExposurePlan
+from lightwell.controllers.metrics import luma_from_bayer
+from lightwell.controllers.types import CameraSettings
+from lightwell.controllers.vignette import VignetteModel, calibrate_flat_field
+from lightwell.hardware.base import Camera, CameraError, Frame
 
 
 def _frame_with(cam: Camera, settings: CameraSettings, timeout_s: float, tries: int) -> Frame:

@@ -16,7 +16,8 @@ be read is put in its safe state (``safe_off``: duty 0, output disabled) and hel
 the fault lasts, with a ``light-fault`` event when it appears and ``light-fault-cleared`` when
 it clears; then the controller restarts from duty 0. ``progress`` is called after the grabs
 (the worker beats its heartbeat there). Cycles that overrun the frame period shed the
-dashboard's thumbnails and the diagnostics first (:mod:`backend.loop.shed`; ``shed_level``,
+dashboard's thumbnails and the diagnostics first (:mod:`lightwell.backend.loop.shed`;
+``shed_level``,
 ``shed`` and ``overruns`` in the loop status), never the control.
 """
 
@@ -31,14 +32,14 @@ from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from backend.control_state import ControlState
-from backend.loop.duty_history import LightStatusHistory
-from backend.loop.flicker_watch import FlickerWatch
-from backend.loop.motion_watch import MotionWatch
-from backend.loop.observe import Observer
-from backend.loop.shed import FramePeriod, Shedder
-from backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
-from backend.telemetry import (
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.loop.duty_history import LightStatusHistory
+from lightwell.backend.loop.flicker_watch import FlickerWatch
+from lightwell.backend.loop.motion_watch import MotionWatch
+from lightwell.backend.loop.observe import Observer
+from lightwell.backend.loop.shed import FramePeriod, Shedder
+from lightwell.backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
+from lightwell.backend.telemetry import (
     CalibrationResult,
     CameraSample,
     Diagnostics,
@@ -48,12 +49,12 @@ from backend.telemetry import (
     Telemetry,
     Thumbnail,
 )
-from controllers import metrics, registry
-from controllers.base import ControlConfig, Controller
-from controllers.exposure import ExposureLimits
-from controllers.motion_blur import Motion
-from controllers.types import CameraSettings, Decision, Observation
-from hardware.base import Camera, HardwareError, Light
+from lightwell.controllers import metrics, registry
+from lightwell.controllers.base import ControlConfig, Controller
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.motion_blur import Motion
+from lightwell.controllers.types import CameraSettings, Decision, Observation
+from lightwell.hardware.base import Camera, HardwareError, Light
 
 Sink = Callable[[Telemetry], None]
 
@@ -449,7 +450,7 @@ class ControlLoop:
 
     def calibrate(self, camera_id: str, kind: str) -> CalibrationResult:
         """Run a calibration capture on one camera (control pauses meanwhile)."""
-        from backend.loop.calibrate import capture_flat_field, capture_response
+        from lightwell.backend.loop.calibrate import capture_flat_field, capture_response
 
         now = self.clock.now_s()
         if camera_id not in self.cameras:

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from controllers.exposure import ExposureLimits
-from controllers.flicker import FlickerDetector
-from controllers.types import Observation
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.flicker import FlickerDetector
+from lightwell.controllers.types import Observation
 
 
 class FlickerWatch:

@@ -2,7 +2,8 @@
 surfaces they face, from a rig file or from a simulated rig.
 
 A rig file gives them as ``[[cameras]] mount`` tables and a ``[conduit]`` (a simulated camera's
-come from its scenario, :func:`backend.rig_geometry.rig_geometry`); without a conduit each camera
+come from its scenario, :func:`lightwell.backend.rig_geometry.rig_geometry`); without a conduit
+each camera
 faces a wall ``[motion] scene_distance_m`` away. Cameras without a mount get no cap from a given
 motion, only from their optical flow.
 """
@@ -11,10 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from backend.loop.motion_watch import MotionSettings, MotionWatch, Pointing
-from backend.rig import RigConfig
-from backend.rig_geometry import rig_geometry
-from controllers.motion_blur import Conduit, Wall
+from lightwell.backend.loop.motion_watch import MotionSettings, MotionWatch, Pointing
+from lightwell.backend.rig import RigConfig
+from lightwell.backend.rig_geometry import rig_geometry
+from lightwell.controllers.motion_blur import Conduit, Wall
 
 
 def motion_watch_for(rig: RigConfig) -> MotionWatch:
@@ -29,9 +30,10 @@ def motion_watch_for(rig: RigConfig) -> MotionWatch:
 
 
 def motion_watch_for_sim(rig: Any, settings: MotionSettings | None = None) -> MotionWatch:
-    """For a :class:`hardware.sim.rig.SimRig` (evaluation and tests): its cameras' geometry
+    """For a :class:`lightwell.hardware.sim.rig.SimRig` (evaluation and tests): its cameras'
+    geometry
     and, in a conduit scene, the conduit (as a rig file would state them)."""
-    from hardware.sim.scene_conduit import ConduitScene
+    from lightwell.hardware.sim.scene_conduit import ConduitScene
 
     settings = settings or MotionSettings()
     pointing = {cam.camera_id: Pointing(yaw_deg=g.yaw_deg, pitch_deg=g.pitch_deg,

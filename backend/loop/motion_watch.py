@@ -1,12 +1,13 @@
-"""Motion-blur-aware exposure caps: the loop's side of :mod:`controllers.motion_blur`.
+"""Motion-blur-aware exposure caps: the loop's side of :mod:`lightwell.controllers.motion_blur`.
 
 Mission software tells the loop how the robot moves (``PUT /api/v1/motion``: speed and yaw
 rate); with each camera's pose and the rig's surfaces (its ``[conduit]``, else a wall
 ``scene_distance_m`` away) that gives each camera's image speed. When no motion has been given
 for ``given_timeout_s``, each camera's speed is estimated from its own standard frames
-(:class:`controllers.motion_flow.FlowEstimator`), when an estimate is no older than
+(:class:`lightwell.controllers.motion_flow.FlowEstimator`), when an estimate is no older than
 ``estimate_timeout_s``; otherwise the camera has no motion cap. Each camera's cap is
-``max_blur_px`` / its image speed (:func:`controllers.motion_blur.blur_cap_us`); the controller
+``max_blur_px`` / its image speed (:func:`lightwell.controllers.motion_blur.blur_cap_us`); the
+controller
 gets the lowest as ``limits.motion_cap_us`` through ``set_config`` (as ``flicker_hz = "auto"``
 hands over the detected mains), so every camera's blur stays within ``max_blur_px``.
 """
@@ -19,10 +20,17 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from controllers.exposure import ExposureLimits
-from controllers.motion_blur import CameraPose, Conduit, FlowField, Motion, Wall, blur_cap_us
-from controllers.motion_flow import FlowEstimator
-from controllers.types import Observation
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.motion_blur import (
+    CameraPose,
+    Conduit,
+    FlowField,
+    Motion,
+    Wall,
+    blur_cap_us,
+)
+from lightwell.controllers.motion_flow import FlowEstimator
+from lightwell.controllers.types import Observation
 
 Source = Literal["given", "estimated", "none"]
 REL_CHANGE = 0.02

@@ -9,10 +9,10 @@ from concurrent.futures import ThreadPoolExecutor
 import cv2
 import numpy as np
 
-from controllers.metrics import luma_from_bayer, to_8bit
-from controllers.types import Observation
-from controllers.vignette import VignetteCorrector, VignetteModel
-from hardware.base import Frame
+from lightwell.controllers.metrics import luma_from_bayer, to_8bit
+from lightwell.controllers.types import Observation
+from lightwell.controllers.vignette import VignetteCorrector, VignetteModel
+from lightwell.hardware.base import Frame
 
 
 class Observer:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from hardware.base import Frame
+from lightwell.hardware.base import Frame
 
 MAX_LEVEL = 3  # thumbnails 8 Hz → 1 Hz at most
 

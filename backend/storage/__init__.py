@@ -8,14 +8,14 @@ Errors: bad arguments raise ``ValueError`` naming the field; :class:`NotFoundErr
 :class:`RunConflictError` (409), :class:`IntegrityCheckError` (the file is damaged).
 """
 
-from backend.storage.calibrations import (
+from lightwell.backend.storage.calibrations import (
     activate_calibration,
     active_calibration,
     add_calibration,
     get_calibration,
     list_calibrations,
 )
-from backend.storage.db import (
+from lightwell.backend.storage.db import (
     SCHEMA_VERSION,
     OpenedDatabase,
     create_db,
@@ -29,15 +29,15 @@ from backend.storage.db import (
     schema_version,
     sqlite_pragmas,
 )
-from backend.storage.errors import (
+from lightwell.backend.storage.errors import (
     DatabaseUnavailable,
     IntegrityCheckError,
     NotFoundError,
     RunConflictError,
     StorageError,
 )
-from backend.storage.export import events_csv, samples_csv, samples_json, to_csv
-from backend.storage.models import (
+from lightwell.backend.storage.export import events_csv, samples_csv, samples_json, to_csv
+from lightwell.backend.storage.models import (
     Calibration,
     CameraSample,
     Diagnostic,
@@ -45,7 +45,7 @@ from backend.storage.models import (
     LightSample,
     Run,
 )
-from backend.storage.queries import (
+from lightwell.backend.storage.queries import (
     CAMERA_COLUMNS,
     EVENT_COLUMNS,
     LIGHT_COLUMNS,
@@ -55,8 +55,15 @@ from backend.storage.queries import (
     sample_columns,
     samples,
 )
-from backend.storage.runs import count_runs, current_run, get_run, list_runs, start_run, stop_run
-from backend.storage.writer import BatchWriter, Job, WriterStats
+from lightwell.backend.storage.runs import (
+    count_runs,
+    current_run,
+    get_run,
+    list_runs,
+    start_run,
+    stop_run,
+)
+from lightwell.backend.storage.writer import BatchWriter, Job, WriterStats
 
 __all__ = [
     "CAMERA_COLUMNS",

@@ -5,10 +5,10 @@ from __future__ import annotations
 from sqlalchemy import Engine, update
 from sqlmodel import Session, select
 
-from backend.storage import _validate as v
-from backend.storage.db import for_writing
-from backend.storage.errors import NotFoundError
-from backend.storage.models import CALIBRATION_KINDS, Calibration
+from lightwell.backend.storage import _validate as v
+from lightwell.backend.storage.db import for_writing
+from lightwell.backend.storage.errors import NotFoundError
+from lightwell.backend.storage.models import CALIBRATION_KINDS, Calibration
 
 MAX_DATA_CHARS = 64 * 1024 * 1024
 

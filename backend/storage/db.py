@@ -24,9 +24,9 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import DatabaseError
 from sqlmodel import SQLModel
 
-from backend.storage import models
-from backend.storage.errors import IntegrityCheckError
-from backend.storage.models import CameraSample, Event, LightSample, Run
+from lightwell.backend.storage import models
+from lightwell.backend.storage.errors import IntegrityCheckError
+from lightwell.backend.storage.models import CameraSample, Event, LightSample, Run
 
 log = logging.getLogger(__name__)
 

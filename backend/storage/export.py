@@ -13,7 +13,7 @@ from typing import Any
 
 from sqlalchemy import Engine
 
-from backend.storage.queries import EVENT_COLUMNS, events, sample_columns, samples
+from lightwell.backend.storage.queries import EVENT_COLUMNS, events, sample_columns, samples
 
 
 def _cell(value: Any) -> Any:

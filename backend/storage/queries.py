@@ -14,8 +14,14 @@ from typing import Any
 
 from sqlalchemy import Engine, select
 
-from backend.storage import _validate as v
-from backend.storage.models import EVENT_LEVELS, CameraSample, Diagnostic, Event, LightSample
+from lightwell.backend.storage import _validate as v
+from lightwell.backend.storage.models import (
+    EVENT_LEVELS,
+    CameraSample,
+    Diagnostic,
+    Event,
+    LightSample,
+)
 
 SAMPLE_KINDS = ("camera", "light")
 CAMERA_COLUMNS: tuple[str, ...] = (

@@ -14,8 +14,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from backend.storage.db import OpenedDatabase, _sqlite_file, is_sqlite
-from backend.storage.errors import DatabaseUnavailable, IntegrityCheckError
+from lightwell.backend.storage.db import OpenedDatabase, _sqlite_file, is_sqlite
+from lightwell.backend.storage.errors import DatabaseUnavailable, IntegrityCheckError
 
 log = logging.getLogger("lightwell")
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from sqlalchemy import Engine, delete, select
 from sqlalchemy.exc import SQLAlchemyError
 
-from backend.storage.models import CameraSample, Diagnostic, LightSample
+from lightwell.backend.storage.models import CameraSample, Diagnostic, LightSample
 
 log = logging.getLogger(__name__)
 

@@ -9,10 +9,10 @@ from sqlalchemy import Engine, func
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
-from backend.storage import _validate as v
-from backend.storage.db import for_writing
-from backend.storage.errors import NotFoundError, RunConflictError
-from backend.storage.models import Run, utcnow
+from lightwell.backend.storage import _validate as v
+from lightwell.backend.storage.db import for_writing
+from lightwell.backend.storage.errors import NotFoundError, RunConflictError
+from lightwell.backend.storage.models import Run, utcnow
 
 END_STATUSES = ("completed", "aborted")
 

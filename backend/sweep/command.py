@@ -6,12 +6,12 @@ import sys
 import time
 from pathlib import Path
 
-from backend.evaluate.matrix import MatrixError, load_matrix
-from backend.evaluate.report import format_summaries
-from backend.evaluate.results import dumps
-from backend.evaluate.summary import summarize_modes
-from backend.sweep.outcome import Outcome
-from backend.sweep.ray_env import RayMissing
+from lightwell.backend.evaluate.matrix import MatrixError, load_matrix
+from lightwell.backend.evaluate.report import format_summaries
+from lightwell.backend.evaluate.results import dumps
+from lightwell.backend.evaluate.summary import summarize_modes
+from lightwell.backend.sweep.outcome import Outcome
+from lightwell.backend.sweep.ray_env import RayMissing
 
 
 class CommandError(RuntimeError):
@@ -21,8 +21,8 @@ class CommandError(RuntimeError):
 def run_sweep(matrix_name: str, *, address: str | None, workers: int | None,
               out: Path | None, as_json: bool) -> int:
     """Sweep the matrix; 0 when every run finished, 1 when some failed (they are listed)."""
-    from backend.sweep.sweep import sweep
-    from backend.sweep.table import write_csv
+    from lightwell.backend.sweep.sweep import sweep
+    from lightwell.backend.sweep.table import write_csv
 
     try:
         matrix = load_matrix(matrix_name)
@@ -68,8 +68,8 @@ def run_sweep(matrix_name: str, *, address: str | None, workers: int | None,
 
 def run_tune(mode: str, matrix_name: str, trials: int, *, address: str | None,
              workers: int | None, ranges: list[str], only: list[str], out: Path) -> int:
-    from backend.sweep.space import parse_override
-    from backend.sweep.tune import tune_mode, write_rig
+    from lightwell.backend.sweep.space import parse_override
+    from lightwell.backend.sweep.tune import tune_mode, write_rig
 
     try:
         matrix = load_matrix(matrix_name)

@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from backend.evaluate.runner import RunResult
+from lightwell.backend.evaluate.runner import RunResult
 
 CLIP_ALLOWANCE_PCT = 5.0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import traceback
 from dataclasses import dataclass
 
-from backend.evaluate.runner import RunResult, RunSpec, evaluate_run
+from lightwell.backend.evaluate.runner import RunResult, RunSpec, evaluate_run
 
 
 @dataclass(frozen=True)

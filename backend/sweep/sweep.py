@@ -1,6 +1,7 @@
 """``lightwell sweep``: the runs of a matrix as Ray tasks, one run per task.
 
-Each run is the pure function :func:`backend.evaluate.runner.evaluate_run` of its spec (mode,
+Each run is the pure function :func:`lightwell.backend.evaluate.runner.evaluate_run` of its spec
+(mode,
 parameters, scenario, camera variant, seed), so a sweep gives the same metrics as
 ``lightwell evaluate --matrix`` run in sequence. Results come back as tasks finish (a progress
 bar counts them) and are put back in the matrix's order.
@@ -11,9 +12,9 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Sequence
 
-from backend.evaluate.runner import RunSpec
-from backend.sweep import ray_env
-from backend.sweep.outcome import Outcome, run_one
+from lightwell.backend.evaluate.runner import RunSpec
+from lightwell.backend.sweep import ray_env
+from lightwell.backend.sweep.outcome import Outcome, run_one
 
 
 def sweep(specs: Sequence[RunSpec], *, address: str | None = None, workers: int | None = None,

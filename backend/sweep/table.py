@@ -7,8 +7,8 @@ import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
-from backend.evaluate.results import RunMetrics, to_jsonable
-from backend.sweep.outcome import Outcome
+from lightwell.backend.evaluate.results import RunMetrics, to_jsonable
+from lightwell.backend.sweep.outcome import Outcome
 
 METRIC_COLUMNS = tuple(f.name for f in dataclasses.fields(RunMetrics) if f.name != "segments")
 COLUMNS = ("scenario", "mode", "variant", "seed", "elapsed_s", "error", *METRIC_COLUMNS)

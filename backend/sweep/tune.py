@@ -1,7 +1,8 @@
 """``lightwell tune``: a mode's parameters searched with Ray Tune and Optuna over a matrix.
 
 Each trial runs the matrix's runs in turn with the trial's parameters and reports the worst
-score so far (:mod:`backend.sweep.objective`) after every run, so ASHA stops trials that are
+score so far (:mod:`lightwell.backend.sweep.objective`) after every run, so ASHA stops trials that
+are
 already clearly worse than the others after a few runs. The best parameters are then checked
 against the defaults on held-out seeds (the matrix's seeds shifted by ``HELD_OUT_SEED``), and
 written as a rig file that ``lightwell serve --rig`` accepts.
@@ -14,12 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from backend.evaluate.matrix import Matrix
-from backend.evaluate.runner import RunSpec, evaluate_run
-from backend.sweep import ray_env
-from backend.sweep.objective import run_score
-from backend.sweep.space import Range, search_space
-from hardware.sim.scenarios import get_scenario
+from lightwell.backend.evaluate.matrix import Matrix
+from lightwell.backend.evaluate.runner import RunSpec, evaluate_run
+from lightwell.backend.sweep import ray_env
+from lightwell.backend.sweep.objective import run_score
+from lightwell.backend.sweep.space import Range, search_space
+from lightwell.hardware.sim.scenarios import get_scenario
 
 HELD_OUT_SEED = 1000
 REFUSED_SCORE = 1e12  # a trial whose parameters the mode's Params model refuses
@@ -57,7 +58,7 @@ def mode_specs(matrix: Matrix, mode: str, seed_offset: int = 0) -> list[RunSpec]
 def tune_mode(matrix: Matrix, mode: str, trials: int, *, address: str | None = None,
               workers: int | None = None, overrides: dict[str, Range] | None = None,
               only: list[str] | None = None) -> TuneResult:
-    from controllers import registry
+    from lightwell.controllers import registry
 
     ray_env.init(address, workers)
     tune = ray_env.require("ray.tune")

@@ -13,7 +13,8 @@ its safe state, cameras closed — instead of driving the hardware unsupervised.
 ``sim-light-fault`` inject faults into simulated hardware (tests, demonstrations).
 
 The worker first raises its CPU priority above the API's and starts a session of its own
-(:mod:`backend.worker.priority`; a ``worker-priority`` event says what is in force), so signals
+(:mod:`lightwell.backend.worker.priority`; a ``worker-priority`` event says what is in force), so
+signals
 sent to the API's process group do not reach it: the API process stops it (``stop``, then
 SIGTERM/SIGKILL by pid), and an orphaned worker stops by itself as above.
 """
@@ -27,17 +28,17 @@ import signal
 import time
 from typing import Any
 
-from backend.control_state import ControlState, start_state
-from backend.loop.engine import ControlLoop
-from backend.loop.motion_rig import motion_watch_for
-from backend.rig import RigConfig, open_rig
-from backend.telemetry import Event
-from backend.worker.channel import Outbox
-from backend.worker.priority import Priority, raise_priority
-from controllers.motion_blur import Motion
-from controllers.types import CameraSettings
-from controllers.vignette import VignetteModel
-from hardware.sim.camera import SimCamera
+from lightwell.backend.control_state import ControlState, start_state
+from lightwell.backend.loop.engine import ControlLoop
+from lightwell.backend.loop.motion_rig import motion_watch_for
+from lightwell.backend.rig import RigConfig, open_rig
+from lightwell.backend.telemetry import Event
+from lightwell.backend.worker.channel import Outbox
+from lightwell.backend.worker.priority import Priority, raise_priority
+from lightwell.controllers.motion_blur import Motion
+from lightwell.controllers.types import CameraSettings
+from lightwell.controllers.vignette import VignetteModel
+from lightwell.hardware.sim.camera import SimCamera
 
 SIM_CAMERA_FAULTS = (None, "disconnected", "timeout")
 SIM_LIGHT_FAULTS = (None, "silence")  # and hardware.sim.talon.FAULTS (e.g. "overtemp")
@@ -94,9 +95,10 @@ def worker_main(
     heartbeat: Any,
     priority: Priority | None = None,
 ) -> None:
-    """The worker process's body (started through :mod:`backend.worker.entry`, which raises
+    """The worker process's body (started through :mod:`lightwell.backend.worker.entry`, which
+    raises
     the priority before importing this module and passes it as ``priority``)."""
-    from backend.runtime import single_threaded_blas
+    from lightwell.backend.runtime import single_threaded_blas
 
     if priority is None:  # before any thread is made: each inherits it
         priority = raise_priority()

@@ -22,11 +22,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from backend.control_state import ControlState
-from backend.rig import RigConfig
-from backend.telemetry import CameraSample, Event, Telemetry
-from backend.worker.channel import WorkerTelemetry
-from backend.worker.entry import worker_entry
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.rig import RigConfig
+from lightwell.backend.telemetry import CameraSample, Event, Telemetry
+from lightwell.backend.worker.channel import WorkerTelemetry
+from lightwell.backend.worker.entry import worker_entry
 
 log = logging.getLogger(__name__)
 

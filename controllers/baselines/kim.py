@@ -48,15 +48,15 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from controllers.base import Controller
-from controllers.baselines import kim_bo
-from controllers.baselines.kim_metric import entropy_weighted_gradient
-from controllers.bracket_fit import downsample
-from controllers.crf import ResponseCurve
-from controllers.exposure import ExposurePlan, exposure_value_us
-from controllers.registry import register
-from controllers.synthesis import synthesis_luts
-from controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.base import Controller
+from lightwell.controllers.baselines import kim_bo
+from lightwell.controllers.baselines.kim_metric import entropy_weighted_gradient
+from lightwell.controllers.bracket_fit import downsample
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.exposure import ExposurePlan, exposure_value_us
+from lightwell.controllers.registry import register
+from lightwell.controllers.synthesis import synthesis_luts
+from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 SeedValueUs = Annotated[float, Field(gt=0.0, le=1e10)]  # exposure value: µs × gain factor
 Level = Annotated[float, Field(ge=0.0, le=255.0)]

@@ -20,7 +20,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from controllers.metrics import sobel_magnitude
+from lightwell.controllers.metrics import sobel_magnitude
 
 
 def local_entropy(image: np.ndarray, window: int = 5) -> np.ndarray:

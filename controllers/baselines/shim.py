@@ -52,12 +52,12 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from controllers.base import Controller
-from controllers.bracket_fit import downsample
-from controllers.exposure import ExposurePlan
-from controllers.metrics import sobel_magnitude
-from controllers.registry import register
-from controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.base import Controller
+from lightwell.controllers.bracket_fit import downsample
+from lightwell.controllers.exposure import ExposurePlan
+from lightwell.controllers.metrics import sobel_magnitude
+from lightwell.controllers.registry import register
+from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 SHIM_GAMMAS = (1 / 1.9, 1 / 1.5, 1 / 1.2, 1.0, 1.2, 1.5, 1.9)
 

@@ -21,12 +21,12 @@ import threading
 import time
 from typing import Any
 
-from controllers.types import CameraSettings
-from hardware.aravis.frames import AravisFrame, MetadataSource, buffer_to_array
-from hardware.aravis.gi_loader import glib_error_type, load_aravis
-from hardware.aravis.params import AravisParams
-from hardware.aravis.session import AravisSession, gvcp_probe
-from hardware.base import Camera, CameraDisconnected, CameraError, FrameTimeout
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.aravis.frames import AravisFrame, MetadataSource, buffer_to_array
+from lightwell.hardware.aravis.gi_loader import glib_error_type, load_aravis
+from lightwell.hardware.aravis.params import AravisParams
+from lightwell.hardware.aravis.session import AravisSession, gvcp_probe
+from lightwell.hardware.base import Camera, CameraDisconnected, CameraError, FrameTimeout
 
 # Aravis DeviceError codes that mean "the link to the camera is gone" (arvdevice.h).
 _LINK_ERROR_CODES = {2, 4, 5, 10}  # NOT_CONNECTED, TRANSFER_ERROR, TIMEOUT, NOT_CONTROLLER

@@ -6,7 +6,7 @@ and streams GVSP to whoever takes control. Only use it inside a private network 
 
 Run it as a process (one fake camera per address)::
 
-    python -m hardware.aravis.fake --ip 127.0.0.2 [--xml path] [--serial LW0002]
+    python -m lightwell.hardware.aravis.fake --ip 127.0.0.2 [--xml path] [--serial LW0002]
 
 It prints one JSON line ``{"ready": true, ...}`` on stdout once it serves, then runs until
 SIGTERM/SIGINT, until stdin closes (with ``--exit-on-stdin-eof``) or until ``--max-lifetime-s``.
@@ -23,7 +23,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from hardware.aravis.gi_loader import load_aravis
+from lightwell.hardware.aravis.gi_loader import load_aravis
 
 DEFAULT_XML = Path(__file__).with_name("fake_camera.xml")
 SENSOR_WIDTH = 3208

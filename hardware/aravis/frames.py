@@ -7,7 +7,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hardware.base import CameraError, Frame
+from lightwell.hardware.base import CameraError, Frame
 
 MetadataSource = Literal["chunk", "readback"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import cache
 from typing import Any
 
-from hardware.base import MissingDependency
+from lightwell.hardware.base import MissingDependency
 
 INSTALL_HINT = (
     "the 'aravis' camera backend needs Aravis 0.8 and PyGObject:\n"

@@ -3,7 +3,7 @@
 A session is opened by address only (``ArvGvDevice`` with the camera's IPv4 address, no
 discovery broadcast), configured for Lightwell (auto exposure/gain off, pixel format, packet size,
 trigger mode, chunk data where offered) and thrown away whole when the camera is lost.
-Methods raise ``GLib.Error`` from Aravis; :mod:`hardware.aravis.camera` translates them.
+Methods raise ``GLib.Error`` from Aravis; :mod:`lightwell.hardware.aravis.camera` translates them.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ import threading
 import time
 from typing import Any
 
-from controllers.types import CameraSettings
-from hardware.aravis.gi_loader import load_aravis, load_gio
-from hardware.aravis.params import AravisParams
-from hardware.base import CameraError
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.aravis.gi_loader import load_aravis, load_gio
+from lightwell.hardware.aravis.params import AravisParams
+from lightwell.hardware.base import CameraError
 
 GVBS_HEARTBEAT_TIMEOUT = 0x0938  # bootstrap register every GigE Vision device answers
 GVCP_PORT = 3956

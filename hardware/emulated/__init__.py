@@ -12,9 +12,15 @@
 - :mod:`~hardware.emulated.accuracy` — emulation against real captures (RMSE, % full scale).
 """
 
-from hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
-from hardware.emulated.rig import EmulatedRig, build_emulated_rig, default_stack_dir
-from hardware.emulated.stack import MEMORIAL_CROP, BracketStack, Crop, StackError, load_stack
+from lightwell.hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
+from lightwell.hardware.emulated.rig import EmulatedRig, build_emulated_rig, default_stack_dir
+from lightwell.hardware.emulated.stack import (
+    MEMORIAL_CROP,
+    BracketStack,
+    Crop,
+    StackError,
+    load_stack,
+)
 
 __all__ = [
     "MEMORIAL_CROP",

@@ -19,7 +19,7 @@ at the stack's own resolution. It is compared with the real capture j over every
   itself, on the values of ``rmse_pct``. What it leaves is the stacks' own grain, flare and
   registration, which no pointwise synthesis from one capture removes.
 
-Run ``python -m hardware.emulated.accuracy [STACK_DIR]`` (default: the Memorial stack).
+Run ``python -m lightwell.hardware.emulated.accuracy [STACK_DIR]`` (default: the Memorial stack).
 """
 
 from __future__ import annotations
@@ -34,12 +34,12 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.synthesis import synthesize
-from hardware.emulated.calibration import calibrate_stack
-from hardware.emulated.expose import expose_bgr_levels
-from hardware.emulated.options import StackOptions
-from hardware.emulated.radiance import StackRadiance
-from hardware.emulated.stack import BracketStack
+from lightwell.controllers.synthesis import synthesize
+from lightwell.hardware.emulated.calibration import calibrate_stack
+from lightwell.hardware.emulated.expose import expose_bgr_levels
+from lightwell.hardware.emulated.options import StackOptions
+from lightwell.hardware.emulated.radiance import StackRadiance
+from lightwell.hardware.emulated.stack import BracketStack
 
 Direction = Literal["above", "below"]
 
@@ -152,10 +152,10 @@ def summarize(errors: list[PairError]) -> list[Summary]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hardware.emulated.rig import default_stack_dir, options_for
-    from hardware.emulated.stack import StackError, load_stack
+    from lightwell.hardware.emulated.rig import default_stack_dir, options_for
+    from lightwell.hardware.emulated.stack import StackError, load_stack
 
-    parser = argparse.ArgumentParser(prog="python -m hardware.emulated.accuracy",
+    parser = argparse.ArgumentParser(prog="python -m lightwell.hardware.emulated.accuracy",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("stack_dir", nargs="?", help="stack folder (default: Memorial)")
     parser.add_argument("--json", action="store_true", help="print JSON")

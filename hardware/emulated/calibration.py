@@ -1,15 +1,16 @@
 """The stack's own inverse response G (seed 001, Eq. 3), recovered from the stack itself.
 
-``controllers.crf.ResponseCurve.calibrate`` runs Debevec & Malik's solver on the stack's images
+``lightwell.controllers.crf.ResponseCurve.calibrate`` runs Debevec & Malik's solver on the stack's
+images
 and their exposure times and forces each channel's table strictly increasing (running maximum
 inside the reliable range, linear extrapolation outside it), so G⁻¹ exists for synthesis.
 """
 
 from __future__ import annotations
 
-from controllers.crf import ResponseCurve
-from hardware.emulated.options import CalibrationOptions
-from hardware.emulated.stack import BracketStack, StackError
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.hardware.emulated.options import CalibrationOptions
+from lightwell.hardware.emulated.stack import BracketStack, StackError
 
 
 def calibrate_stack(stack: BracketStack,

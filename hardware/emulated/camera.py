@@ -5,10 +5,12 @@ a camera that can be exposed at will. For settings (t, g) the exposure value is
 e = t·10^(g/20) (seed 001, Section IV-A), mapped to the stack's seconds by
 ``exposure_scale_s_per_us`` and multiplied by the scene's light-switch factor. The nearest real
 exposure of the stack (in ln e) is the source; its irradiance estimate (clipped values taken from
-the nearest image where they are not clipped, :mod:`hardware.emulated.radiance`) is cropped to the
+the nearest image where they are not clipped, :mod:`lightwell.hardware.emulated.radiance`) is
+cropped to the
 camera's window (moved by pans), resized to the output resolution (in linear irradiance), exposed
 at e through the stack's calibrated response (seed 001, Eq. 4), given shot and read noise for the
-gain, clipped like a sensor and returned as an RGGB mosaic (:mod:`hardware.emulated.expose`).
+gain, clipped like a sensor and returned as an RGGB mosaic
+(:mod:`lightwell.hardware.emulated.expose`).
 
 Timing and metadata are SimCamera's (hardware/sim/camera.py): frame n is exposed at
 ``clock.start_s + n / fps`` on the shared :class:`SimClock` (scene time n / fps); settings
@@ -28,18 +30,18 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.types import CameraSettings
-from hardware.base import Camera, CameraError, Frame, FrameTimeout
-from hardware.emulated.expose import (
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import Camera, CameraError, Frame, FrameTimeout
+from lightwell.hardware.emulated.expose import (
     PIXEL_FORMATS,
     SensorNoise,
     expose_levels,
     mosaic,
     quantise,
 )
-from hardware.emulated.radiance import StackRadiance
-from hardware.emulated.scene import EmulatedScene, Window
-from hardware.sim.clock import SimClock
+from lightwell.hardware.emulated.radiance import StackRadiance
+from lightwell.hardware.emulated.scene import EmulatedScene, Window
+from lightwell.hardware.sim.clock import SimClock
 
 _CACHE_ENTRIES = 24  # resized irradiance mosaics kept per camera (source × window position)
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from controllers.crf import N_LEVELS, ResponseCurve
+from lightwell.controllers.crf import N_LEVELS, ResponseCurve
 
 # Bayer RGGB: (row offset, column offset, BGR channel index)
 BAYER_SITES = ((0, 0, 2), (0, 1, 1), (1, 0, 1), (1, 1, 0))

@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
 class CalibrationOptions(BaseModel):
-    """Response calibration of a stack (Debevec & Malik via ``controllers.crf``)."""
+    """Response calibration of a stack (Debevec & Malik via ``lightwell.controllers.crf``)."""
 
     model_config = ConfigDict(extra="forbid")
 

@@ -20,13 +20,13 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.types import CameraSettings
-from hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
-from hardware.emulated.expose import SensorNoise
-from hardware.emulated.rig import auto_exposure_scale, load_calibrated, options_for
-from hardware.emulated.scene import layout_windows
-from hardware.emulated.stack import StackError
-from hardware.sim.clock import SimClock
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
+from lightwell.hardware.emulated.expose import SensorNoise
+from lightwell.hardware.emulated.rig import auto_exposure_scale, load_calibrated, options_for
+from lightwell.hardware.emulated.scene import layout_windows
+from lightwell.hardware.emulated.stack import StackError
+from lightwell.hardware.sim.clock import SimClock
 
 
 class EmulatedParams(BaseModel):

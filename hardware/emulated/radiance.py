@@ -20,8 +20,8 @@ from collections import OrderedDict
 
 import numpy as np
 
-from controllers.crf import N_LEVELS, ResponseCurve
-from hardware.emulated.stack import BracketStack
+from lightwell.controllers.crf import N_LEVELS, ResponseCurve
+from lightwell.hardware.emulated.stack import BracketStack
 
 CACHE_BYTES = 512 * 2**20
 

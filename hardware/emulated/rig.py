@@ -19,19 +19,19 @@ from typing import Any
 import cv2
 import numpy as np
 
-from controllers.crf import ResponseCurve
-from controllers.types import CameraSettings
-from hardware.base import Frame
-from hardware.emulated.calibration import calibrate_stack
-from hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
-from hardware.emulated.expose import SensorNoise
-from hardware.emulated.options import MEMORIAL_OPTIONS, StackOptions
-from hardware.emulated.radiance import StackRadiance
-from hardware.emulated.scene import EmulatedScene, layout_windows
-from hardware.emulated.stack import BracketStack, StackError, load_stack
-from hardware.sim.clock import SimClock
-from hardware.sim.scenarios import Scenario, get_scenario
-from hardware.sim.variant import CameraVariant, mismatch_factors
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import Frame
+from lightwell.hardware.emulated.calibration import calibrate_stack
+from lightwell.hardware.emulated.camera import EmulatedCamera, EmulatedCameraConfig
+from lightwell.hardware.emulated.expose import SensorNoise
+from lightwell.hardware.emulated.options import MEMORIAL_OPTIONS, StackOptions
+from lightwell.hardware.emulated.radiance import StackRadiance
+from lightwell.hardware.emulated.scene import EmulatedScene, layout_windows
+from lightwell.hardware.emulated.stack import BracketStack, StackError, load_stack
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.scenarios import Scenario, get_scenario
+from lightwell.hardware.sim.variant import CameraVariant, mismatch_factors
 
 KNOWN_STACKS: dict[str, StackOptions] = {"memorial": MEMORIAL_OPTIONS}
 """Options of the stacks in :func:`stacks_dir`, by folder name under it."""

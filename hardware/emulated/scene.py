@@ -14,7 +14,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hardware.sim.events import Event, LightSwitch, Pan
+from lightwell.hardware.sim.events import Event, LightSwitch, Pan
 
 
 class EmulatedScene:

@@ -25,21 +25,21 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from controllers.types import CameraSettings
-from hardware.base import Camera, CameraDisconnected, CameraError, Frame, FrameTimeout
-from hardware.sim.clock import SimClock
-from hardware.sim.led import LedBar, default_heads
-from hardware.sim.noise import NoiseSource
-from hardware.sim.optics import (
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import Camera, CameraDisconnected, CameraError, Frame, FrameTimeout
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.led import LedBar, default_heads
+from lightwell.hardware.sim.noise import NoiseSource
+from lightwell.hardware.sim.optics import (
     CameraGeometry,
     Vignetting,
     bayer_channels,
     per_site,
     vignetting_map,
 )
-from hardware.sim.response import PIXEL_FORMATS, ResponseLike, as_response_lut, output_lut
-from hardware.sim.scene_base import Scene
-from hardware.sim.sensor import (
+from lightwell.hardware.sim.response import PIXEL_FORMATS, ResponseLike, as_response_lut, output_lut
+from lightwell.hardware.sim.scene_base import Scene
+from lightwell.hardware.sim.sensor import (
     NoiseTerms,
     SensorConfig,
     Workspace,

@@ -68,7 +68,8 @@ class Pan(BaseModel):
 class SpeedChange(BaseModel):
     """From ``at_s`` the robot's speed ramps linearly over ``ramp_s`` to ``speed_mps`` and its
     yaw rate to ``yaw_rate_deg_s`` (None: unchanged). The conduit drives at the speed (it cannot
-    turn), a panorama turns at the yaw rate (it has no travel); see :mod:`hardware.sim.motion`.
+    turn), a panorama turns at the yaw rate (it has no travel); see
+    :mod:`lightwell.hardware.sim.motion`.
     """
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)

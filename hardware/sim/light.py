@@ -7,7 +7,8 @@ Power follows duty linearly: ``power_w = rated_power_w · duty`` (seed 000: 0.36
 cold) comes from the :class:`~hardware.sim.led.LedResponse` curve with its dead zone, optionally
 drooping with temperature.
 
-Latency (``timing``, :mod:`hardware.sim.led_timing`): a duty command takes effect after a CAN
+Latency (``timing``, :mod:`lightwell.hardware.sim.led_timing`): a duty command takes effect after a
+CAN
 delay and then ramps linearly; :attr:`SimLight.applied_duty`, the power, the temperature and
 :meth:`SimLight.status` follow the duty the driver applies *now*, and
 :meth:`SimLight.luminous_output` can be read at any time ``t_s`` of the rig's clock (the
@@ -21,10 +22,10 @@ import math
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from hardware.base import Light, LightStatus, check_duty
-from hardware.sim.clock import SimClock
-from hardware.sim.led import LedResponse
-from hardware.sim.led_timing import DutyHistory, LedTiming
+from lightwell.hardware.base import Light, LightStatus, check_duty
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.led import LedResponse
+from lightwell.hardware.sim.led_timing import DutyHistory, LedTiming
 
 
 class SimLightConfig(BaseModel):

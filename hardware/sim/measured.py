@@ -12,9 +12,10 @@ choices the project's own memorial tests use (``tests/controllers/test_crf.py``)
 - of those, only images with at least 5 % of the crop's values in the reliable range
   [24, 245] (``min_in_range``); 300 pixels drawn at random with seed 0;
 - the table forced strictly increasing inside [24, 245] and extrapolated linearly in log
-  exposure outside (:func:`controllers.crf.make_monotone`).
+  exposure outside (:func:`lightwell.controllers.crf.make_monotone`).
 
-Regenerate with ``python -m hardware.sim.measured ../shared/data/memorial`` (writes the table in
+Regenerate with ``python -m lightwell.hardware.sim.measured ../shared/data/memorial`` (writes the
+table in
 place, or to ``--out FILE``); :func:`recover_memorial` is the same computation as a function.
 """
 
@@ -28,7 +29,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from controllers.crf import N_LEVELS, ResponseCurve
+from lightwell.controllers.crf import N_LEVELS, ResponseCurve
 
 RESPONSES_DIR = Path(__file__).resolve().parent / "responses"
 MEMORIAL_TABLE = RESPONSES_DIR / "memorial.csv"
@@ -79,7 +80,7 @@ def write_table(path: str | Path, relative_exposure: np.ndarray, source: str) ->
         "# min_in_range 0.05, 300 random pixels (seed 0), made monotone in [24, 245] and",
         "# extrapolated outside; mean of the B, G, R tables.",
         "# relative_exposure = exp(G(I) - G(255)): 1 at level 255.",
-        "# Regenerate: python -m hardware.sim.measured ../shared/data/memorial",
+        "# Regenerate: python -m lightwell.hardware.sim.measured ../shared/data/memorial",
         COLUMNS,
     ]
     lines += [f"{i},{v:.9e}" for i, v in enumerate(rel)]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import bisect
 from collections.abc import Iterable
 
-from hardware.sim.events import Event, SpeedChange
+from lightwell.hardware.sim.events import Event, SpeedChange
 
 
 class Ramp:

@@ -22,8 +22,9 @@ Named curves (y in [0, 1] for linear x in [0, 1]):
   result is gamma-2.2 encoded: y = (h(W·x) / h(W))^(1/2.2). A toe that crushes the shadows and
   a shoulder that compresses the highlights: an S-curve in log exposure.
 - ``measured-memorial``: the film-and-scanner response of Debevec & Malik's Memorial Church
-  stack, recovered with the project's own calibration (``controllers.crf``) and shipped as a
-  table (see :mod:`hardware.sim.measured`).
+  stack, recovered with the project's own calibration (``lightwell.controllers.crf``) and shipped
+  as a
+  table (see :mod:`lightwell.hardware.sim.measured`).
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ def measured_encode(x: np.ndarray) -> np.ndarray:
     The table gives, for each 8-bit level I, the relative exposure x_I (1 at level 255); the
     response is its piecewise-linear inverse in log exposure, I(x) = interp(ln x, ln x_I, I).
     """
-    from hardware.sim.measured import memorial_table
+    from lightwell.hardware.sim.measured import memorial_table
 
     rel = memorial_table()
     x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)

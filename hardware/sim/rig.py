@@ -6,7 +6,8 @@ sources go through the rig's :class:`LedResponse`. ``light_output()`` is the sum
 relative luminous outputs, which scales the LED bar's per-unit illuminance in every camera.
 
 A non-SimLight source's duty goes through the rig's ``led_timing`` (CAN delay and ramp, see
-:mod:`hardware.sim.led_timing`): the rig reads the source whenever the optics ask for the light,
+:mod:`lightwell.hardware.sim.led_timing`): the rig reads the source whenever the optics ask for the
+light,
 and a changed duty counts as a command at that moment on the rig's clock.
 """
 
@@ -17,18 +18,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hardware.base import Frame
-from hardware.sim.camera import SimCamera, SimCameraConfig
-from hardware.sim.clock import SimClock
-from hardware.sim.led import LedBar, LedResponse, default_heads
-from hardware.sim.led_timing import DutyHistory, LedTiming
-from hardware.sim.light import SimLight
-from hardware.sim.response import ResponseLike
-from hardware.sim.scene_base import Scene
+from lightwell.hardware.base import Frame
+from lightwell.hardware.sim.camera import SimCamera, SimCameraConfig
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.led import LedBar, LedResponse, default_heads
+from lightwell.hardware.sim.led_timing import DutyHistory, LedTiming
+from lightwell.hardware.sim.light import SimLight
+from lightwell.hardware.sim.response import ResponseLike
+from lightwell.hardware.sim.scene_base import Scene
 
 if TYPE_CHECKING:
-    from hardware.sim.scenarios import Scenario
-    from hardware.sim.variant import CameraVariant
+    from lightwell.hardware.sim.scenarios import Scenario
+    from lightwell.hardware.sim.variant import CameraVariant
 
 DutySource = SimLight | Callable[[], float] | Any
 """A SimLight, an object with ``applied_duty`` (0..1), or a callable returning it."""

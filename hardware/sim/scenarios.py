@@ -25,12 +25,13 @@
 - ``memorial-emulated`` — real images: the emulated camera (hardware/emulated) serves any
   exposure from the Memorial Church bracketed stack (``../shared/data/memorial``; ``scene_file``
   names another stack folder); light off (×3/500) at 2 s, on at 4 s, a pan of 30 % of the width
-  from 6 s to 8 s. ``build_rig`` hands it to ``hardware.emulated.build_emulated_rig``.
+  from 6 s to 8 s. ``build_rig`` hands it to ``lightwell.hardware.emulated.build_emulated_rig``.
 
 Radiance maps are read from :func:`scenes_dir`: ``$LIGHTWELL_SCENES_DIR``, or the maps shipped in
 ``hardware/sim/scenes`` (the built-in scenarios need only those). A
 :class:`~hardware.sim.variant.CameraVariant` passed to :func:`build_rig` changes the cameras and
-the light without the controllers being told (see :mod:`hardware.sim.variant`); scenarios whose
+the light without the controllers being told (see :mod:`lightwell.hardware.sim.variant`); scenarios
+whose
 ambient light comes from lamps (``lamp_lit``) get the variant's mains flicker.
 """
 
@@ -42,22 +43,22 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from hardware.sim.camera import SimCameraConfig
-from hardware.sim.clock import SimClock
-from hardware.sim.events import Event, LightSwitch, Pan, SpeedChange
-from hardware.sim.flicker import Flicker
-from hardware.sim.led import LedBar, default_heads
-from hardware.sim.led_timing import LedTiming
-from hardware.sim.light import SimLight, SimLightConfig
-from hardware.sim.optics import CameraGeometry
-from hardware.sim.response import PIXEL_FORMATS
-from hardware.sim.rig import SimRig
-from hardware.sim.scene_base import Scene
-from hardware.sim.scene_conduit import ConduitScene
-from hardware.sim.scene_hdr import HdrScene
-from hardware.sim.scene_wall import WallScene
-from hardware.sim.sensor import SensorConfig
-from hardware.sim.variant import CameraVariant, mismatch_factors
+from lightwell.hardware.sim.camera import SimCameraConfig
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.events import Event, LightSwitch, Pan, SpeedChange
+from lightwell.hardware.sim.flicker import Flicker
+from lightwell.hardware.sim.led import LedBar, default_heads
+from lightwell.hardware.sim.led_timing import LedTiming
+from lightwell.hardware.sim.light import SimLight, SimLightConfig
+from lightwell.hardware.sim.optics import CameraGeometry
+from lightwell.hardware.sim.response import PIXEL_FORMATS
+from lightwell.hardware.sim.rig import SimRig
+from lightwell.hardware.sim.scene_base import Scene
+from lightwell.hardware.sim.scene_conduit import ConduitScene
+from lightwell.hardware.sim.scene_hdr import HdrScene
+from lightwell.hardware.sim.scene_wall import WallScene
+from lightwell.hardware.sim.sensor import SensorConfig
+from lightwell.hardware.sim.variant import CameraVariant, mismatch_factors
 
 PACKAGED_SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 """The radiance maps shipped with the project (with their licence)."""
@@ -246,7 +247,7 @@ def build_rig(
     """
     sc = get_scenario(name)
     if sc.scene_kind == "emulated":  # real images: the emulated camera's own rig
-        from hardware.emulated.rig import build_emulated_rig
+        from lightwell.hardware.emulated.rig import build_emulated_rig
 
         return build_emulated_rig(scene_file, cameras=cameras, resolution=resolution,
                                   seed=seed, variant=variant, scenario=name,

@@ -13,10 +13,10 @@ from abc import ABC, abstractmethod
 import cv2
 import numpy as np
 
-from hardware.sim.events import Event, SceneState, Timeline
-from hardware.sim.flicker import Flicker
-from hardware.sim.led import LedBar
-from hardware.sim.optics import CameraGeometry
+from lightwell.hardware.sim.events import Event, SceneState, Timeline
+from lightwell.hardware.sim.flicker import Flicker
+from lightwell.hardware.sim.led import LedBar
+from lightwell.hardware.sim.optics import CameraGeometry
 
 
 class SceneView(ABC):

@@ -5,7 +5,8 @@ cameras and LED sit ``camera_height_m`` above the invert (the lowest line) and `
 left of the axis, so walls are at different distances for different cameras. The wall albedo is a
 seeded, periodic concrete texture (grain, stains, cracks) in surface coordinates (axial metres,
 arc metres); driving at ``speed_mps`` (changed over time by ``SpeedChange`` events,
-:mod:`hardware.sim.motion`) slides it past. Ambient light is near dark; an opening (a disc of
+:mod:`lightwell.hardware.sim.motion`) slides it past. Ambient light is near dark; an opening (a
+disc of
 bright ``opening_irradiance_lx`` at an axial position) replaces the wall beyond it and adds a glow
 to the walls as the robot approaches.
 
@@ -21,17 +22,17 @@ import math
 import cv2
 import numpy as np
 
-from hardware.sim.events import Event, OpeningAhead, SceneState
-from hardware.sim.led import LedBar
-from hardware.sim.motion import MotionProfile
-from hardware.sim.optics import (
+from lightwell.hardware.sim.events import Event, OpeningAhead, SceneState
+from lightwell.hardware.sim.led import LedBar
+from lightwell.hardware.sim.motion import MotionProfile
+from lightwell.hardware.sim.optics import (
     CameraGeometry,
     bayer_channels,
     cylinder_hits,
     per_site,
 )
-from hardware.sim.scene_base import Scene, SceneView, box_blur
-from hardware.sim.texture import concrete_albedo
+from lightwell.hardware.sim.scene_base import Scene, SceneView, box_blur
+from lightwell.hardware.sim.texture import concrete_albedo
 
 CONCRETE_TINT_RGB = (1.0, 0.97, 0.9)
 

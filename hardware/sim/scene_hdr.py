@@ -1,7 +1,8 @@
 """Scenes from real high-dynamic-range radiance maps (``.hdr`` RGBE, ``.exr``).
 
 A radiance map's linear values are scaled so that its mean luminance is ``mean_irradiance_lx``
-(lux-equivalent, see :mod:`hardware.sim.scene_base`). ``projection="equirect"`` treats the file as
+(lux-equivalent, see :mod:`lightwell.hardware.sim.scene_base`). ``projection="equirect"`` treats
+the file as
 a 360° latitude–longitude panorama: each camera samples its own sector through its pinhole rays,
 and the robot may turn at ``yaw_rate_deg_s`` (changed over time by ``SpeedChange`` events; a
 panorama has no travel, so their speeds do not apply). ``projection="planar"`` gives every
@@ -19,12 +20,12 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from hardware.base import MissingDependency
-from hardware.sim.events import Event
-from hardware.sim.led import LedBar
-from hardware.sim.motion import MotionProfile
-from hardware.sim.optics import CameraGeometry, mosaic_from_bgr
-from hardware.sim.scene_base import Scene, SceneView, box_blur
+from lightwell.hardware.base import MissingDependency
+from lightwell.hardware.sim.events import Event
+from lightwell.hardware.sim.led import LedBar
+from lightwell.hardware.sim.motion import MotionProfile
+from lightwell.hardware.sim.optics import CameraGeometry, mosaic_from_bgr
+from lightwell.hardware.sim.scene_base import Scene, SceneView, box_blur
 
 
 def _read_exr(path: Path) -> np.ndarray:

@@ -10,11 +10,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from hardware.sim.events import Event
-from hardware.sim.led import LedBar
-from hardware.sim.optics import CameraGeometry
-from hardware.sim.scene_base import Scene, SceneView
-from hardware.sim.texture import concrete_albedo
+from lightwell.hardware.sim.events import Event
+from lightwell.hardware.sim.led import LedBar
+from lightwell.hardware.sim.optics import CameraGeometry
+from lightwell.hardware.sim.scene_base import Scene, SceneView
+from lightwell.hardware.sim.texture import concrete_albedo
 
 
 class _WallView(SceneView):

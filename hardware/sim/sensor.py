@@ -8,7 +8,7 @@
                     + σ_adc²             (ADC/quantisation noise, after the gain)
     pedestal    μ  += black_level · 4095                           (before the noise and ADC)
     output      q   = clip(round(μ + σ · n), 0, 4095),  n ~ N(0, 1)
-    image       I   = CRF_LUT[q]  at 8, 12 or 16 bits (see :mod:`hardware.sim.response`)
+    image       I   = CRF_LUT[q]  at 8, 12 or 16 bits (see :mod:`lightwell.hardware.sim.response`)
 
 Fixed-pattern noise (PRNU) and a camera's sensitivity mismatch scale the per-site sensitivity
 once, when the camera is made (the camera folds them into its per-site gain map).

@@ -5,14 +5,14 @@ It behaves like the real controller as seen from the bus: it obeys the global en
 Control_3 PercentOutput demand for its device id, and sends Status_1/2/4 periodically with an
 electrical model of the LED bar of seed 000 Sec. V-A (0..24 V PWM, ≈350 W at full duty, so the
 current is ∝ duty, ≈14.6 A at full), a supply that sags with current, and a temperature rising
-first-order with power. Frames are built with :mod:`hardware.talon.frames` (the DBC).
+first-order with power. Frames are built with :mod:`lightwell.hardware.talon.frames` (the DBC).
 
 ``applied_duty`` (LED duty 0..1) is what the optical simulator reads. ``inject_fault`` and
 ``silence`` are hooks for fault tests.
 
 Run alone, e.g. on the far end of a socat pty pair::
 
-    python -m hardware.sim.talon --interface slcan --channel /dev/pts/7 --idle-exit-s 0.5
+    python -m lightwell.hardware.sim.talon --interface slcan --channel /dev/pts/7 --idle-exit-s 0.5
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from hardware.talon import frames
-from hardware.talon.frames import can
+from lightwell.hardware.talon import frames
+from lightwell.hardware.talon.frames import can
 
 log = logging.getLogger(__name__)
 Clock = Callable[[], float]

@@ -5,7 +5,7 @@ camera, cycled over cam0, cam1, …), output bit depth, sensitivity mismatch bet
 black level, fixed-pattern noise, lens falloff, LED latency, actuation delay, frame rate and the
 mains flicker of lamp-lit scenes — while the controllers still see only images and frame
 metadata. Every field's default means "as the scenario has it", so ``CameraVariant()`` (the
-``nominal`` preset) builds exactly today's rig. ``hardware.sim.scenarios.build_rig(...,
+``nominal`` preset) builds exactly today's rig. ``lightwell.hardware.sim.scenarios.build_rig(...,
 variant=)`` applies one; :data:`PRESETS` names the ones evaluation matrices use.
 
 Per-camera sensitivity factors are drawn from the rig's seed (:func:`mismatch_factors`): the
@@ -19,14 +19,14 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from hardware.sim.optics import Vignetting
-from hardware.sim.response import ResponseName
+from lightwell.hardware.sim.optics import Vignetting
+from lightwell.hardware.sim.response import ResponseName
 
 VignettingName = Literal["default", "cos4", "strong", "none"]
 
 STRONG_VIGNETTING = Vignetting(kind="poly", coeffs=(-1.0, 0.25, 0.0))
 """(1 − r²/2)²: relative illumination 0.25 at the image corner (r = 1), against 0.6 in the
-vignette correction's default model (``controllers.vignette.DEFAULT_FALLOFF_POINTS``)."""
+vignette correction's default model (``lightwell.controllers.vignette.DEFAULT_FALLOFF_POINTS``)."""
 
 
 class CameraVariant(BaseModel):

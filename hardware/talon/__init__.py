@@ -2,6 +2,6 @@
 
 ``frames`` holds the CAN frame layouts (from ``talon_srx.dbc``), ``light`` the
 :class:`~hardware.talon.light.TalonSrxLight` backend. The CAN-level simulated Talon lives in
-:mod:`hardware.sim.talon`. Submodules are imported on use, so this package imports without
+:mod:`lightwell.hardware.sim.talon`. Submodules are imported on use, so this package imports without
 python-can.
 """

@@ -45,7 +45,7 @@ Confirmed by two or more sources: enable id and byte 0; Control_3 id, demand byt
 positions and scales. Our reading (one source, or sources disagreeing): the Inverted bit; fault
 names beyond hardware failure; temperature as whole °C in 6 bits (saturating at 63 °C); and the
 8-bit bus voltage, which tops out at 16.75 V, so a 24 V LED supply reads saturated and
-:mod:`hardware.talon.light` reports a saturated reading as unknown, not as a measurement.
+:mod:`lightwell.hardware.talon.light` reports a saturated reading as unknown, not as a measurement.
 Phoenix-netmf's soft-limit fault bits in byte 3 overlap the applied throttle, so they are left out.
 """
 
@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hardware.base import MissingDependency
+from lightwell.hardware.base import MissingDependency
 
 try:
     import can

@@ -2,7 +2,8 @@
 
 Seed 000, Sec. V-A: the LED bar is driven 0..24 V by the Talon's 15 kHz PWM, set as a duty in
 [0, 1]. This backend keeps two python-can periodic tasks running — the global enable frame and the
-Control_3 PercentOutput demand (layouts in :mod:`hardware.talon.frames`) — and a reader thread
+Control_3 PercentOutput demand (layouts in :mod:`lightwell.hardware.talon.frames`) — and a reader
+thread
 that decodes the Talon's status frames, so ``set_duty`` and ``status`` do not wait on the bus
 (``status`` waits for the reader once, at most ``status_timeout_s``, when a silence has yet to
 be confirmed).
@@ -27,9 +28,9 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from hardware.base import Light, LightError, LightStatus, check_duty
-from hardware.talon import frames
-from hardware.talon.frames import can
+from lightwell.hardware.base import Light, LightError, LightStatus, check_duty
+from lightwell.hardware.talon import frames
+from lightwell.hardware.talon.frames import can
 
 log = logging.getLogger(__name__)
 

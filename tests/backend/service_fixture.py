@@ -6,10 +6,10 @@ from pathlib import Path
 
 import httpx
 
-from backend.bench.loadgen import free_port
-from backend.rig import default_rig
-from backend.service import Service
-from backend.settings import Settings
+from lightwell.backend.bench.loadgen import free_port
+from lightwell.backend.rig import default_rig
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
 from tests.waiting import wait_for
 
 

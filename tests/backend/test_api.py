@@ -6,7 +6,7 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.api.app import create_app
+from lightwell.backend.api.app import create_app
 from tests.backend.service_fixture import start_service, wait_for
 
 LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
@@ -133,7 +133,7 @@ def test_calibration_capture_list_activate(client):
     cal = cals[0]
     assert cal["camera_id"] == "cam0" and cal["active"]
     detail = client.get(f"/api/v1/calibrations/{cal['id']}").json()
-    from controllers.crf import ResponseCurve
+    from lightwell.controllers.crf import ResponseCurve
 
     curve = ResponseCurve.from_json(detail["data"])  # a valid, monotone curve
     assert curve.log_g.shape[1] == 256

@@ -10,7 +10,7 @@ import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import positive_data_acceptance
 
-from backend.api.app import create_app
+from lightwell.backend.api.app import create_app
 from tests.backend.service_fixture import start_service
 
 

@@ -11,8 +11,8 @@ import schemathesis
 from hypothesis import HealthCheck, Phase, settings
 from schemathesis.checks import positive_data_acceptance
 
-from backend.api import guard
-from backend.api.app import create_app
+from lightwell.backend.api import guard
+from lightwell.backend.api.app import create_app
 from tests.backend.service_fixture import start_service
 
 TOKEN = secrets.token_hex(16)

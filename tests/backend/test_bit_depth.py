@@ -8,14 +8,14 @@ import cv2
 import numpy as np
 import pytest
 
-from backend.evaluate.run import run_scenario
-from backend.loop.calibrate import capture_flat_field
-from backend.loop.observe import Observer
-from backend.loop.thumbs import bayer_thumbnail_jpeg
-from controllers.types import CameraSettings
-from hardware.base import pixel_format_bit_depth
-from hardware.sim.scenarios import build_rig
-from hardware.sim.variant import CameraVariant
+from lightwell.backend.evaluate.run import run_scenario
+from lightwell.backend.loop.calibrate import capture_flat_field
+from lightwell.backend.loop.observe import Observer
+from lightwell.backend.loop.thumbs import bayer_thumbnail_jpeg
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import pixel_format_bit_depth
+from lightwell.hardware.sim.scenarios import build_rig
+from lightwell.hardware.sim.variant import CameraVariant
 
 
 @pytest.mark.parametrize("name, bits", [("BayerRG8", 8), ("Mono8", 8), ("BayerRG12", 12),

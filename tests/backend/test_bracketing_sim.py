@@ -8,7 +8,7 @@ exposure (Eq. 5 maximised on the noiseless render) with ≤ 5 % of its pixels sa
 
 Camera responses the controller is not told: linear, gamma 2.2 (the controller's default
 curve) and the measured Memorial one, with the default gamma curve; and the linear and measured
-cameras again with a user's calibration (``backend.loop.calibrate.capture_response``, the
+cameras again with a user's calibration (``lightwell.backend.loop.calibrate.capture_response``, the
 service's own bracketed capture, on a camera of another rig seed). Before the fix the standard
 exposure stayed at the dark optimum, every frame white, after the lights came on at 4 s.
 """
@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import pytest
 
-from backend.evaluate.metrics import summarize
-from backend.evaluate.run import run_scenario, scenario_limits
-from backend.loop.calibrate import capture_response
-from controllers.exposure import ExposurePlan
-from hardware.sim.scenarios import build_rig
-from hardware.sim.variant import get_variant
+from lightwell.backend.evaluate.metrics import summarize
+from lightwell.backend.evaluate.run import run_scenario, scenario_limits
+from lightwell.backend.loop.calibrate import capture_response
+from lightwell.controllers.exposure import ExposurePlan
+from lightwell.hardware.sim.scenarios import build_rig
+from lightwell.hardware.sim.variant import get_variant
 
 pytestmark = pytest.mark.slow
 

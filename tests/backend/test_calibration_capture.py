@@ -9,13 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from backend.loop.calibrate import bracket_values_us, capture_response
-from backend.rig import load_rig
-from controllers import registry
-from controllers.base import ControlConfig
-from controllers.exposure import ExposureLimits, ExposurePlan
-from controllers.types import CameraSettings
-from hardware.sim.scenarios import build_rig
+from lightwell.backend.loop.calibrate import bracket_values_us, capture_response
+from lightwell.backend.rig import load_rig
+from lightwell.controllers import registry
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.scenarios import build_rig
 
 RIGS = Path(__file__).resolve().parents[2] / "backend" / "rigs"
 

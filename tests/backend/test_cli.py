@@ -2,10 +2,10 @@
 
 from typer.testing import CliRunner
 
-from backend import storage
-from backend.cli import app
-from controllers.crf import ResponseCurve
-from controllers.vignette import VignetteModel
+from lightwell.backend import storage
+from lightwell.backend.cli import app
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.vignette import VignetteModel
 
 RIG = ('name = "t"\n[[cameras]]\nid = "cam0"\n[light]\nbackend = "sim"\n'
        '[sim]\nscenario = "well-lit"\nresolution = [200, 138]\nreal_time = false\n')
@@ -61,7 +61,7 @@ def test_bench_lists_and_rejects_unknown():
 
 
 def test_bench_list_reads_the_same_names_and_targets_the_benchmarks_register():
-    from backend.bench.registry import all_benchmarks, declared_benchmarks
+    from lightwell.backend.bench.registry import all_benchmarks, declared_benchmarks
 
     registered = {name: target for name, (_, target) in all_benchmarks().items()}
     assert declared_benchmarks() == registered

@@ -10,8 +10,8 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.api.app import create_app
-from backend.state_file import STATE_FILENAME
+from lightwell.backend.api.app import create_app
+from lightwell.backend.state_file import STATE_FILENAME
 from tests.backend.service_fixture import small_rig, start_service
 
 LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
@@ -86,7 +86,7 @@ def test_a_saved_state_that_does_not_fit_the_rig_is_refused_with_a_reason(tmp_pa
     try:
         assert service.state.target_brightness == rig.control.target_brightness
         service.writer.flush()
-        from backend import storage
+        from lightwell.backend import storage
 
         refused = storage.events(service.engine, kind="control-not-restored", limit=5)
         assert refused and "masters" in refused[0]["message"]

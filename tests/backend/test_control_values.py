@@ -14,13 +14,13 @@ import pytest
 from fastapi.testclient import TestClient
 from pydantic import BaseModel
 
-from backend.api import ws
-from backend.api.app import create_app
-from backend.control_state import ControlState, start_state, updated_state
-from backend.hub import TelemetryHub
-from backend.telemetry import CameraSample, Diagnostics, LoopStatus
-from controllers import registry
-from controllers.exposure import ExposureLimits
+from lightwell.backend.api import ws
+from lightwell.backend.api.app import create_app
+from lightwell.backend.control_state import ControlState, start_state, updated_state
+from lightwell.backend.hub import TelemetryHub
+from lightwell.backend.telemetry import CameraSample, Diagnostics, LoopStatus
+from lightwell.controllers import registry
+from lightwell.controllers.exposure import ExposureLimits
 from tests.backend.service_fixture import small_rig, start_service, wait_for
 
 CAMERAS = ["cam0", "cam1"]
@@ -223,7 +223,7 @@ def test_a_state_the_worker_refuses_shows_in_status_and_ready_and_a_restart_fall
 
 
 def test_status_messages_carry_no_response_curve():
-    from controllers.crf import ResponseCurve
+    from lightwell.controllers.crf import ResponseCurve
 
     curve = ResponseCurve.gamma(2.2).to_json()
     state = updated_state(ControlState(), {"mode": "bracketing", "params": {"response": curve}},

@@ -8,8 +8,8 @@ import uuid
 
 import pytest
 
-from backend.bench.loadgen import cpu_hogs
-from backend.telemetry import Event, LoopStatus
+from lightwell.backend.bench.loadgen import cpu_hogs
+from lightwell.backend.telemetry import Event, LoopStatus
 from tests.backend.service_fixture import small_rig, start_service, wait_for
 
 HOG_CYCLES = 450  # 15 s of the loop at 30 Hz with the hogs running

@@ -7,7 +7,7 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.api.app import create_app
+from lightwell.backend.api.app import create_app
 from tests.backend.service_fixture import start_service
 
 LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')

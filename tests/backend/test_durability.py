@@ -22,10 +22,10 @@ import psutil
 import pytest
 from websockets.sync.client import connect
 
-from backend import storage
-from backend.rig import load_rig
-from backend.service import Service
-from backend.settings import Settings
+from lightwell.backend import storage
+from lightwell.backend.rig import load_rig
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
 from tests.backend.service_fixture import free_port, http_ready, wait_for
 
 RIG = ('name = "t"\n[[cameras]]\nid = "cam0"\n[[cameras]]\nid = "cam1"\n'
@@ -47,7 +47,8 @@ class Served:
         env = {k: v for k, v in os.environ.items() if not k.startswith("LIGHTWELL_")}
         env.update(LIGHTWELL_DATA_DIR=str(self.data_dir), LIGHTWELL_PORT=str(self.port),
                    LIGHTWELL_RIG=str(self.rig), LIGHTWELL_DASHBOARD="false")
-        self.proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve"], env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "lightwell.backend.cli",
+                                      "serve"], env=env,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         self.base = f"http://127.0.0.1:{self.port}/api/v1"
         wait_for(self._ready, timeout_s=60, what="the service to be ready")

@@ -1,6 +1,6 @@
 """The duty that lit a frame: the light's status history read over the frame's exposure window.
 
-Unit checks of :class:`backend.loop.duty_history.LightStatusHistory` against hand-computed
+Unit checks of :class:`lightwell.backend.loop.duty_history.LightStatusHistory` against hand-computed
 values, then the loop itself on the simulator with a latent LED (CAN delay and ramp) whose frames
 reach the loop after their exposure, as a real camera's do: the observation's duty must be the
 duty the simulator lit the frame with, not the status read at cycle time.
@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import pytest
 
-from backend.control_state import ControlState, updated_state
-from backend.loop.duty_history import LightStatusHistory
-from backend.loop.engine import ControlLoop
-from controllers.exposure import ExposureLimits
-from hardware.sim.scenarios import build_rig
-from hardware.sim.variant import CameraVariant
+from lightwell.backend.control_state import ControlState, updated_state
+from lightwell.backend.loop.duty_history import LightStatusHistory
+from lightwell.backend.loop.engine import ControlLoop
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.hardware.sim.scenarios import build_rig
+from lightwell.hardware.sim.variant import CameraVariant
 
 
 def test_interpolates_between_readings_and_holds_outside() -> None:

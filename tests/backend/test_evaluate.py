@@ -5,13 +5,13 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from backend.cli import app
-from backend.evaluate.feasible import least_feasible_duty
-from backend.evaluate.matrix import load_matrix
-from backend.evaluate.metrics import summarize
-from backend.evaluate.results import dumps
-from backend.evaluate.run import REFERENCE_EVERY_S, SEGMENT_EVENT_KINDS, run_scenario
-from hardware.sim.scenarios import SCENARIOS
+from lightwell.backend.cli import app
+from lightwell.backend.evaluate.feasible import least_feasible_duty
+from lightwell.backend.evaluate.matrix import load_matrix
+from lightwell.backend.evaluate.metrics import summarize
+from lightwell.backend.evaluate.results import dumps
+from lightwell.backend.evaluate.run import REFERENCE_EVERY_S, SEGMENT_EVENT_KINDS, run_scenario
+from lightwell.hardware.sim.scenarios import SCENARIOS
 
 RES = (200, 138)
 KEYS = {"settled", "settle_ms", "exposure_error_stops_median", "exposure_error_stops_p95",
@@ -164,8 +164,8 @@ def test_cli_rejects_bad_arguments():
 
 
 def test_controller_errors_are_counted():
-    from controllers import registry
-    from controllers.base import Controller
+    from lightwell.controllers import registry
+    from lightwell.controllers.base import Controller
 
     class Broken(Controller):
         name = "test-broken"

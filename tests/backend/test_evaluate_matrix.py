@@ -2,8 +2,8 @@
 
 import pytest
 
-from backend.evaluate.matrix import MatrixError, available_matrices, load_matrix
-from hardware.sim.variant import PRESETS
+from lightwell.backend.evaluate.matrix import MatrixError, available_matrices, load_matrix
+from lightwell.hardware.sim.variant import PRESETS
 
 
 def write(tmp_path, text: str) -> str:

@@ -11,12 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from backend.evaluate.metrics import summarize
-from backend.evaluate.reference import Probe, Reference
-from backend.evaluate.results import dumps
-from backend.evaluate.run import Trace
-from backend.evaluate.runner import RunResult
-from backend.evaluate.summary import SUMMARY_METRICS, summarize_metric, summarize_modes
+from lightwell.backend.evaluate.metrics import summarize
+from lightwell.backend.evaluate.reference import Probe, Reference
+from lightwell.backend.evaluate.results import dumps
+from lightwell.backend.evaluate.run import Trace
+from lightwell.backend.evaluate.runner import RunResult
+from lightwell.backend.evaluate.summary import SUMMARY_METRICS, summarize_metric, summarize_modes
 
 FPS = 10.0
 

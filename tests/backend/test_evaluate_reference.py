@@ -6,13 +6,13 @@ import cv2
 import numpy as np
 import pytest
 
-from backend.evaluate import orb
-from backend.evaluate.orb import FrameGrid, orb_stats
-from backend.evaluate.pixels import clip_fractions, gray_levels
-from backend.evaluate.reference import ReferenceFinder
-from backend.evaluate.run import scenario_limits
-from hardware.sim.scenarios import build_rig
-from hardware.sim.variant import get_variant
+from lightwell.backend.evaluate import orb
+from lightwell.backend.evaluate.orb import FrameGrid, orb_stats
+from lightwell.backend.evaluate.pixels import clip_fractions, gray_levels
+from lightwell.backend.evaluate.reference import ReferenceFinder
+from lightwell.backend.evaluate.run import scenario_limits
+from lightwell.hardware.sim.scenarios import build_rig
+from lightwell.hardware.sim.variant import get_variant
 
 RES = (128, 88)
 LIT, DARK = 30, 90  # light-switch frames at 1 s (500 lx) and 3 s (3 lx)

@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from backend import storage
-from backend.api.app import create_app
-from backend.rig import load_rig
-from backend.service import Service
-from backend.settings import Settings
-from backend.telemetry import CameraSample, Event, LightSample
+from lightwell.backend import storage
+from lightwell.backend.api.app import create_app
+from lightwell.backend.rig import load_rig
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
+from lightwell.backend.telemetry import CameraSample, Event, LightSample
 from tests.backend.service_fixture import start_service, wait_for
 
 LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')

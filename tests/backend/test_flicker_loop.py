@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from backend.control_state import ControlState, updated_state
-from backend.loop.engine import ControlLoop
-from backend.telemetry import Event
-from controllers.exposure import ExposureLimits
-from hardware.sim.scenarios import build_rig
-from hardware.sim.variant import get_variant
+from lightwell.backend.control_state import ControlState, updated_state
+from lightwell.backend.loop.engine import ControlLoop
+from lightwell.backend.telemetry import Event
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.hardware.sim.scenarios import build_rig
+from lightwell.hardware.sim.variant import get_variant
 
 
 def _run(flicker_hz, variant: str, cycles: int = 119):

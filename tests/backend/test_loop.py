@@ -5,15 +5,22 @@ import math
 import numpy as np
 import pytest
 
-from backend.control_state import ControlState, updated_state
-from backend.loop.engine import ControlLoop
-from backend.telemetry import CameraSample, Diagnostics, Event, LightSample, LoopStatus, Thumbnail
-from controllers import registry
-from controllers.base import Controller
-from controllers.exposure import ExposureLimits
-from controllers.registry import register
-from controllers.types import Decision
-from hardware.sim.scenarios import build_rig
+from lightwell.backend.control_state import ControlState, updated_state
+from lightwell.backend.loop.engine import ControlLoop
+from lightwell.backend.telemetry import (
+    CameraSample,
+    Diagnostics,
+    Event,
+    LightSample,
+    LoopStatus,
+    Thumbnail,
+)
+from lightwell.controllers import registry
+from lightwell.controllers.base import Controller
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.registry import register
+from lightwell.controllers.types import Decision
+from lightwell.hardware.sim.scenarios import build_rig
 
 
 def make_loop(scenario="dark-conduit", cameras=2, state=None, **kw):

@@ -10,10 +10,10 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.api.app import create_app
-from controllers.exposure import ExposureLimits
-from controllers.motion_blur import CameraPose, Conduit, FlowField, Motion, blur_cap_us
-from frontend.motion_text import motion_markdown
+from lightwell.backend.api.app import create_app
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.motion_blur import CameraPose, Conduit, FlowField, Motion, blur_cap_us
+from lightwell.frontend.motion_text import motion_markdown
 from tests.backend.service_fixture import start_service, wait_for
 
 LOCAL = "http://127.0.0.1"
@@ -92,8 +92,8 @@ def test_bad_motion_is_refused_naming_the_field(client, body):
 
 
 def test_rig_files_give_the_geometry_and_the_motion_settings():
-    from backend.loop.motion_rig import motion_watch_for
-    from backend.rig import RigFileError, default_rig, parse_rig
+    from lightwell.backend.loop.motion_rig import motion_watch_for
+    from lightwell.backend.rig import RigFileError, default_rig, parse_rig
 
     rig = parse_rig({"cameras": [{"id": "front", "backend": "aravis",
                                   "params": {"ip": "10.0.0.2"}, "mount": {"yaw_deg": 90}},

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.loop.motion_watch import MotionSettings, MotionWatch, Pointing
-from controllers.exposure import ExposureLimits
-from controllers.motion_blur import Motion, Wall
-from controllers.types import CameraSettings, Observation
+from lightwell.backend.loop.motion_watch import MotionSettings, MotionWatch, Pointing
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.motion_blur import Motion, Wall
+from lightwell.controllers.types import CameraSettings, Observation
 
 LIMITS = ExposureLimits()  # 20 .. 6000 µs, max_blur_px 1.5
 

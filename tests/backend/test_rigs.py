@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from backend.rig import RigFileError, default_rig, load_rig, parse_rig
+from lightwell.backend.rig import RigFileError, default_rig, load_rig, parse_rig
 
 RIGS = Path(__file__).resolve().parents[2] / "backend" / "rigs"
 

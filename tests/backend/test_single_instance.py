@@ -14,7 +14,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from backend.instance_lock import InstanceLock, InstanceLocked
+from lightwell.backend.instance_lock import InstanceLock, InstanceLocked
 from tests.backend.service_fixture import free_port, http_ready, wait_for
 
 RIG = ('name = "t"\n[[cameras]]\nid = "cam0"\n'
@@ -33,7 +33,7 @@ def _serve(env: dict[str, str], log: Path | None = None) -> subprocess.Popen[str
     """``lightwell serve``; a long-lived one logs into ``log`` (a pipe nobody reads would fill
     and stall it), a short-lived one into pipes read by ``communicate``."""
     out = subprocess.PIPE if log is None else log.open("w")
-    return subprocess.Popen([sys.executable, "-m", "backend.cli", "serve"], env=env,
+    return subprocess.Popen([sys.executable, "-m", "lightwell.backend.cli", "serve"], env=env,
                             stdout=out, stderr=subprocess.STDOUT if log else subprocess.PIPE,
                             text=True)
 

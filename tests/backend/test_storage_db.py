@@ -10,7 +10,7 @@ import pytest
 from sqlalchemy import inspect, text
 from sqlalchemy.engine import make_url
 
-from backend.storage import (
+from lightwell.backend.storage import (
     SCHEMA_VERSION,
     IntegrityCheckError,
     create_db,

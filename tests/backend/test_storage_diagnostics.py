@@ -2,7 +2,7 @@
 
 import pytest
 
-from backend import storage
+from lightwell.backend import storage
 
 
 def test_diagnostics_round_trip_with_filters(tmp_path):

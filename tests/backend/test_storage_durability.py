@@ -17,7 +17,7 @@ from pathlib import Path
 
 from sqlalchemy import select
 
-from backend.storage import (
+from lightwell.backend.storage import (
     CameraSample,
     LightSample,
     create_db,
@@ -31,7 +31,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 CHILD = r"""
 import os, sys, time
-from backend.storage import BatchWriter, CameraSample, LightSample, open_database, start_run
+from lightwell.backend.storage import (
+    BatchWriter,
+    CameraSample,
+    LightSample,
+    open_database,
+    start_run,
+)
 
 db_path, log_path = sys.argv[1], sys.argv[2]
 engine = open_database(f"sqlite:///{db_path}").engine

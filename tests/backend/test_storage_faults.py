@@ -13,14 +13,14 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from backend import storage
-from backend.api.app import create_app
-from backend.hub import TelemetryHub
-from backend.service import Service
-from backend.settings import Settings
-from backend.storage.watch import StallWatch
-from backend.telemetry import CalibrationResult, Event, LoopStatus
-from controllers.vignette import VignetteModel
+from lightwell.backend import storage
+from lightwell.backend.api.app import create_app
+from lightwell.backend.hub import TelemetryHub
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
+from lightwell.backend.storage.watch import StallWatch
+from lightwell.backend.telemetry import CalibrationResult, Event, LoopStatus
+from lightwell.controllers.vignette import VignetteModel
 from tests.backend.service_fixture import small_rig, start_service, wait_for
 
 LOCAL = "http://127.0.0.1"

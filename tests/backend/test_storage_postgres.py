@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from backend import storage
+from lightwell.backend import storage
 from tests.backend.postgres_server import find_bin, postgres_url
 
 if find_bin() is None or not __import__("importlib").util.find_spec("psycopg"):

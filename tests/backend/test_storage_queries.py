@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import Engine
 
-from backend.storage import (
+from lightwell.backend.storage import (
     CAMERA_COLUMNS,
     LIGHT_COLUMNS,
     BatchWriter,
@@ -36,7 +36,7 @@ from backend.storage import (
     start_run,
     stop_run,
 )
-from backend.storage.db import create_db, init_schema
+from lightwell.backend.storage.db import create_db, init_schema
 
 
 @pytest.fixture

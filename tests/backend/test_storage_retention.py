@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from sqlalchemy import func, select
 
-from backend import storage
-from backend.storage.models import CameraSample, Event, LightSample
-from backend.storage.retention import Pruner, RetentionPolicy, prune
+from lightwell.backend import storage
+from lightwell.backend.storage.models import CameraSample, Event, LightSample
+from lightwell.backend.storage.retention import Pruner, RetentionPolicy, prune
 from tests.waiting import wait_for
 
 NOW_S = 1_800_000_000.0

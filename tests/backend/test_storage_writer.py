@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import Engine, event, func, select
 
-from backend.storage import (
+from lightwell.backend.storage import (
     BatchWriter,
     CameraSample,
     Event,

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from backend.telemetry import CameraSample, Event
-from backend.worker.supervisor import Supervisor
+from lightwell.backend.telemetry import CameraSample, Event
+from lightwell.backend.worker.supervisor import Supervisor
 from tests.backend.service_fixture import small_rig, wait_for
 
 

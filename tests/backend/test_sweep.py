@@ -9,12 +9,12 @@ import sys
 import pytest
 from typer.testing import CliRunner
 
-from backend.cli import app
-from backend.evaluate.matrix import load_matrix, run_matrix
-from backend.evaluate.results import to_jsonable
-from backend.evaluate.runner import RunSpec
-from backend.sweep import ray_env
-from backend.sweep.table import COLUMNS, write_csv
+from lightwell.backend.cli import app
+from lightwell.backend.evaluate.matrix import load_matrix, run_matrix
+from lightwell.backend.evaluate.results import to_jsonable
+from lightwell.backend.evaluate.runner import RunSpec
+from lightwell.backend.sweep import ray_env
+from lightwell.backend.sweep.table import COLUMNS, write_csv
 
 ray = pytest.importorskip("ray", reason="the 'sweep' extra (Ray) is not installed")
 
@@ -27,7 +27,7 @@ def local_ray():
 
 
 def test_the_smoke_sweep_equals_the_sequential_run(local_ray, tmp_path):
-    from backend.sweep.sweep import sweep
+    from lightwell.backend.sweep.sweep import sweep
 
     specs = load_matrix("smoke").specs()
     outcomes = sweep(specs, workers=2, progress=False)
@@ -42,7 +42,7 @@ def test_the_smoke_sweep_equals_the_sequential_run(local_ray, tmp_path):
 
 
 def test_a_failing_run_is_reported_and_the_others_finish(local_ray):
-    from backend.sweep.sweep import sweep
+    from lightwell.backend.sweep.sweep import sweep
 
     good = RunSpec(scenario="light-switch", mode="manual", cameras=1, resolution=(64, 44),
                    seconds=1.0)

@@ -11,8 +11,8 @@ import time
 import httpx
 import numpy as np
 
-from backend import storage
-from backend.telemetry import Event, LightSample
+from lightwell.backend import storage
+from lightwell.backend.telemetry import Event, LightSample
 from tests.backend.service_fixture import free_port, http_ready, start_service, wait_for
 
 
@@ -109,7 +109,8 @@ def test_sigterm_shuts_down_cleanly(tmp_path):
     rig = tmp_path / "rig.toml"
     rig.write_text('name = "t"\n[[cameras]]\nid = "cam0"\n[light]\nbackend = "sim"\n'
                    '[sim]\nscenario = "dark-conduit"\nresolution = [200, 138]\n')
-    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--rig", str(rig)],
+    proc = subprocess.Popen([sys.executable, "-m", "lightwell.backend.cli",
+                             "serve", "--rig", str(rig)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         base = f"http://127.0.0.1:{port}/api/v1"

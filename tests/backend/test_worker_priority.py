@@ -11,8 +11,8 @@ from pathlib import Path
 import psutil
 import pytest
 
-from backend import storage
-from backend.worker.priority import WORKER_NICE
+from lightwell.backend import storage
+from lightwell.backend.worker.priority import WORKER_NICE
 from tests.backend.service_fixture import start_service, wait_for
 
 ROOT = os.geteuid() == 0

@@ -21,9 +21,9 @@ from typing import Literal
 
 import numpy as np
 
-from controllers import metrics
-from controllers.crf import ResponseCurve
-from hardware.sim.measured import memorial_table
+from lightwell.controllers import metrics
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.hardware.sim.measured import memorial_table
 from tests.controllers.test_bracketing import scene
 
 Response = Literal["linear", "gamma-2.2", "measured"]

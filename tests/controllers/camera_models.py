@@ -22,7 +22,7 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.exposure import gain_factor
+from lightwell.controllers.exposure import gain_factor
 
 Response = Literal["linear", "gamma-2.2", "srgb"]
 

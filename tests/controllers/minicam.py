@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.base import Controller
-from controllers.types import CameraSettings, Observation
+from lightwell.controllers.base import Controller
+from lightwell.controllers.types import CameraSettings, Observation
 from tests.controllers.camera_models import LINEAR, CameraModel
 
 SHAPE = (48, 64)

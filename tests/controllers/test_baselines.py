@@ -7,22 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from backend.evaluate.metrics import summarize
-from backend.evaluate.run import run_scenario
-from controllers import registry
-from controllers.base import ControlConfig
-from controllers.baselines import kim_bo
-from controllers.baselines.kim import KimController
-from controllers.baselines.kim_metric import entropy_weighted_gradient, local_entropy
-from controllers.baselines.shim import (
+from lightwell.backend.evaluate.metrics import summarize
+from lightwell.backend.evaluate.run import run_scenario
+from lightwell.controllers import registry
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.baselines import kim_bo
+from lightwell.controllers.baselines.kim import KimController
+from lightwell.controllers.baselines.kim_metric import entropy_weighted_gradient, local_entropy
+from lightwell.controllers.baselines.shim import (
     ShimController,
     exposure_factor,
     fit_best_gamma,
     gamma_lut,
     gradient_information,
 )
-from controllers.exposure import ExposureLimits
-from controllers.types import CameraSettings, Observation
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.types import CameraSettings, Observation
 
 LOW_RES = (200, 138)
 

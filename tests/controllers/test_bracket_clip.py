@@ -7,18 +7,18 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers import metrics
-from controllers.bracket_clip import ClipRule, clip_fractions, escape_exposure, seed_kind
-from controllers.bracket_fit import (
+from lightwell.controllers import metrics
+from lightwell.controllers.bracket_clip import ClipRule, clip_fractions, escape_exposure, seed_kind
+from lightwell.controllers.bracket_fit import (
     Seed,
     cross_corrected,
     downsample,
     fit_step,
     synthetic_exposures,
 )
-from controllers.crf import ResponseCurve
-from controllers.gpr import GPParams
-from controllers.synthesis import synthesis_luts
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.gpr import GPParams
+from lightwell.controllers.synthesis import synthesis_luts
 from tests.controllers.bracket_model import BRIGHT, render, scene
 
 GP = GPParams(signal_std=1.0, length_scale=0.45)

@@ -6,14 +6,19 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers import metrics, registry
-from controllers.base import ControlConfig
-from controllers.bracket_fit import Seed, fit_step, synthetic_exposures, synthetic_variance
-from controllers.bracket_pattern import LevelTracker, parse_pattern, rates_hz
-from controllers.crf import ResponseCurve
-from controllers.exposure import ExposureLimits
-from controllers.gpr import GPParams
-from controllers.types import CameraSettings, Observation
+from lightwell.controllers import metrics, registry
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.bracket_fit import (
+    Seed,
+    fit_step,
+    synthetic_exposures,
+    synthetic_variance,
+)
+from lightwell.controllers.bracket_pattern import LevelTracker, parse_pattern, rates_hz
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.gpr import GPParams
+from lightwell.controllers.types import CameraSettings, Observation
 
 LIMITS = ExposureLimits(exposure_min_us=10, exposure_max_us=1_000_000, gain_max_db=0)
 

@@ -21,10 +21,10 @@ from collections import deque
 
 import pytest
 
-from controllers import registry
-from controllers.base import ControlConfig
-from controllers.exposure import ExposureLimits
-from controllers.types import CameraSettings, Observation
+from lightwell.controllers import registry
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.types import CameraSettings, Observation
 from tests.controllers.bracket_model import (
     BRIGHT,
     DARK,

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.types import CameraSettings
+from lightwell.controllers.types import CameraSettings
 from tests.controllers.camera_models import MODELS, CameraModel
 from tests.controllers.minicam import SHAPE, MiniCamera
 

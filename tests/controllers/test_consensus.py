@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from controllers import registry
-from controllers.base import ControlConfig
-from controllers.types import CameraSettings
+from lightwell.controllers import registry
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.types import CameraSettings
 from tests.controllers.camera_models import MODELS, CameraModel
 from tests.controllers.minicam import LoopTrace, MiniCamera, run_loop
 

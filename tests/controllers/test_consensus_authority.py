@@ -25,11 +25,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from controllers import registry
-from controllers.actuation import LagEstimator
-from controllers.base import ControlConfig
-from controllers.light_model import LightModel
-from controllers.types import CameraSettings, Observation
+from lightwell.controllers import registry
+from lightwell.controllers.actuation import LagEstimator
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.light_model import LightModel
+from lightwell.controllers.types import CameraSettings, Observation
 
 T = 64.0
 FPS = 30.0

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.base import ControlConfig
-from controllers.consensus import ConsensusController
-from controllers.exposure import ExposureLimits
-from controllers.types import CameraSettings, Observation
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.consensus import ConsensusController
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.types import CameraSettings, Observation
 
 
 def _first_step(limits: ExposureLimits) -> tuple[float, CameraSettings]:

@@ -35,8 +35,8 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers.crf import ResponseCurve, make_monotone
-from controllers.synthesis import synthesize
+from lightwell.controllers.crf import ResponseCurve, make_monotone
+from lightwell.controllers.synthesis import synthesize
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "memorial"
 CROP = (slice(32, -24), slice(6, -6))

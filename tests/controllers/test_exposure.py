@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers.exposure import ExposureLimits, ExposurePlan, exposure_value_us
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan, exposure_value_us
 
 SEED001_LIMITS = ExposureLimits(exposure_min_us=10, exposure_max_us=20000, gain_max_db=20)
 SEED001_PLAN = ExposurePlan(

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from controllers.exposure import ExposureLimits, ExposurePlan
-from controllers.flicker import FlickerDetector, avoid_flicker, fit_ripple, half_period_us
-from controllers.types import CameraSettings
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
+from lightwell.controllers.flicker import FlickerDetector, avoid_flicker, fit_ripple, half_period_us
+from lightwell.controllers.types import CameraSettings
 
 
 def test_half_periods():

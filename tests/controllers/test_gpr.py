@@ -7,7 +7,13 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
-from controllers.gpr import GPParams, fit, fit_hyperparameters, log_marginal_likelihood, rbf_kernel
+from lightwell.controllers.gpr import (
+    GPParams,
+    fit,
+    fit_hyperparameters,
+    log_marginal_likelihood,
+    rbf_kernel,
+)
 
 
 def _reference(x_in, y, alpha, s, length):

@@ -6,13 +6,13 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers import registry
-from controllers.base import ControlConfig
-from controllers.baselines.kim_metric import entropy_weighted_gradient
-from controllers.crf import ResponseCurve
-from controllers.exposure import ExposureLimits
-from controllers.synthesis import synthesis_luts
-from controllers.types import CameraSettings
+from lightwell.controllers import registry
+from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.baselines.kim_metric import entropy_weighted_gradient
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.synthesis import synthesis_luts
+from lightwell.controllers.types import CameraSettings
 from tests.controllers.bracket_model import BRIGHT, render, scene
 
 # one candidate only: the exposure range is a single point, gain 0

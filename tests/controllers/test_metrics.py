@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers import metrics
-from controllers.metrics import (
+from lightwell.controllers import metrics
+from lightwell.controllers.metrics import (
     brightness,
     entropy,
     gradient_magnitude,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from controllers.exposure import ExposureLimits, ExposurePlan
-from controllers.motion_blur import (
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
+from lightwell.controllers.motion_blur import (
     CameraPose,
     Conduit,
     FlowField,

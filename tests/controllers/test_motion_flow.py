@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers.motion_flow import FlowEstimator
+from lightwell.controllers.motion_flow import FlowEstimator
 
 
 def _texture(seed: int = 0) -> np.ndarray:

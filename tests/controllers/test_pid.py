@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from controllers.pid import PIDGains, WindowedPID
+from lightwell.controllers.pid import PIDGains, WindowedPID
 
 
 def test_eq5_window_of_ten_hand_computed():

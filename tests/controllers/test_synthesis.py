@@ -13,8 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controllers.crf import N_LEVELS, ResponseCurve, make_monotone
-from controllers.synthesis import synthesis_luts, synthesize, synthesize_reference
+from lightwell.controllers.crf import N_LEVELS, ResponseCurve, make_monotone
+from lightwell.controllers.synthesis import synthesis_luts, synthesize, synthesize_reference
 
 
 def _film_like_curve(seed: int, channels: tuple[str, ...]) -> ResponseCurve:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.vignette import (
+from lightwell.controllers.vignette import (
     CHANNELS,
     DEFAULT_FALLOFF_POINTS,
     FalloffCurve,

@@ -16,11 +16,11 @@ from typing import Any
 import pytest
 import uvicorn
 
-from backend.bench.loadgen import free_port
-from backend.rig import default_rig
-from backend.service import Service
-from backend.settings import Settings
-from frontend.screenshot import CHROMIUM, CHROMIUM_ARGS, NO_RENDERER_NAME
+from lightwell.backend.bench.loadgen import free_port
+from lightwell.backend.rig import default_rig
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
+from lightwell.frontend.screenshot import CHROMIUM, CHROMIUM_ARGS, NO_RENDERER_NAME
 from tests import waiting
 
 TOKEN = "frontend-test-token-of-the-dashboard-browser-tests"
@@ -62,7 +62,7 @@ class ServedApp:
 
 def docs_state() -> tuple[str, dict[str, str]]:
     """``git status --porcelain docs/`` and every docs file's SHA-256: what no test may change
-    (the README's screenshot is written by ``python -m frontend.screenshot`` only)."""
+    (the README's screenshot is written by ``python -m lightwell.frontend.screenshot`` only)."""
     status = subprocess.run(["git", "status", "--porcelain", "--", "docs/"], cwd=REPO,
                             capture_output=True, text=True, check=True).stdout
     digests = {str(p.relative_to(REPO)): hashlib.sha256(p.read_bytes()).hexdigest()
@@ -85,7 +85,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
 
 @pytest.fixture(scope="module")
 def dashboard(service: Service) -> Iterator[Any]:
-    from frontend.dashboard import Dashboard
+    from lightwell.frontend.dashboard import Dashboard
 
     dash = Dashboard(service).start()
     yield dash
@@ -95,9 +95,9 @@ def dashboard(service: Service) -> Iterator[Any]:
 @pytest.fixture(scope="module")
 def served(service: Service, dashboard: Any) -> Iterator[ServedApp]:
     """The real API app with the relay mounted as backend/api/dashboard_mount.py does."""
-    from backend.api.app import create_app
-    from backend.api.deps import token_ok
-    from backend.api.relay import mount_dashboard_relay
+    from lightwell.backend.api.app import create_app
+    from lightwell.backend.api.deps import token_ok
+    from lightwell.backend.api.relay import mount_dashboard_relay
 
     app = create_app(service, close_service=False)
     mount_dashboard_relay(app, dashboard.port, lambda auth, tok: token_ok(service, auth, tok),

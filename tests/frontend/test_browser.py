@@ -14,10 +14,10 @@ from typing import Any
 import httpx
 import pytest
 
-from backend.service import Service
-from backend.telemetry import Thumbnail
-from frontend.panel_gp import X_LABEL
-from frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
+from lightwell.backend.service import Service
+from lightwell.backend.telemetry import Thumbnail
+from lightwell.frontend.panel_gp import X_LABEL
+from lightwell.frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
 from tests.frontend.conftest import ARTIFACTS, TOKEN, ServedApp, docs_state, wait_for
 
 CAMERAS = ("cam0", "cam1", "cam2", "cam3")

@@ -15,7 +15,7 @@ import httpx
 import pytest
 import viser
 
-from backend.service import Service
+from lightwell.backend.service import Service
 from tests.frontend.conftest import ServedApp, make_service, wait_for
 
 EVIL_PAGE = """<!doctype html><html><body><script>
@@ -47,9 +47,9 @@ def open_service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
 
 @pytest.fixture(scope="module")
 def served_open(open_service: Service) -> Iterator[ServedApp]:
-    from backend.api.app import create_app
-    from backend.api.relay import mount_dashboard_relay
-    from frontend.dashboard import Dashboard
+    from lightwell.backend.api.app import create_app
+    from lightwell.backend.api.relay import mount_dashboard_relay
+    from lightwell.frontend.dashboard import Dashboard
 
     dash = Dashboard(open_service).start()
     app = create_app(open_service, close_service=False)

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
-from backend.service import Service
-from frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
+from lightwell.backend.service import Service
+from lightwell.frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
 from tests.frontend.conftest import ARTIFACTS, TOKEN, ServedApp, docs_state, wait_for
 
 VIEWPORTS = [(390, 844), (768, 1024), (1024, 768), (1440, 900)]

@@ -13,20 +13,20 @@ import numpy as np
 import pytest
 import viser
 
-from backend import storage
-from backend.hub import TelemetryHub
-from backend.rig import default_rig
-from backend.service import Service
-from backend.settings import Settings
-from backend.telemetry import CameraSample, LightSample, Thumbnail
-from controllers.exposure import ExposureLimits, ExposurePlan
-from frontend._common import fmt_exposure, resample, time_grid
-from frontend.markup import md_text
-from frontend.panel_controls import ControlsPanel
-from frontend.panel_curves import CurvesPanel
-from frontend.panel_gp import _levels, chosen_markdown, fit_arrays, fit_series
-from frontend.panel_runs import RunsPanel, review_arrays, runs_markdown
-from frontend.panel_thumbnails import GAP, ThumbnailPanel, captions_markdown, card
+from lightwell.backend import storage
+from lightwell.backend.hub import TelemetryHub
+from lightwell.backend.rig import default_rig
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
+from lightwell.backend.telemetry import CameraSample, LightSample, Thumbnail
+from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
+from lightwell.frontend._common import fmt_exposure, resample, time_grid
+from lightwell.frontend.markup import md_text
+from lightwell.frontend.panel_controls import ControlsPanel
+from lightwell.frontend.panel_curves import CurvesPanel
+from lightwell.frontend.panel_gp import _levels, chosen_markdown, fit_arrays, fit_series
+from lightwell.frontend.panel_runs import RunsPanel, review_arrays, runs_markdown
+from lightwell.frontend.panel_thumbnails import GAP, ThumbnailPanel, captions_markdown, card
 
 
 def _thumb(t_s: float = 1.0, level: str | None = None, cam: str = "cam0",
@@ -86,7 +86,7 @@ def test_thumbnail_grid(server: viser.ViserServer) -> None:
 
 
 def _labelled_card(w: int, h: int) -> np.ndarray:
-    from frontend.panel_thumbnails import label_tile
+    from lightwell.frontend.panel_thumbnails import label_tile
 
     return label_tile(card("OFFLINE", (h, w, 3)), "cam1", master=False)
 

@@ -17,14 +17,14 @@ from fastapi import FastAPI
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from backend.api.relay import (
+from lightwell.backend.api.relay import (
     RELAY_SECRET_HEADER,
     SESSION_COOKIE,
     is_blocked_client_message,
     mount_dashboard_relay,
     token_checker,
 )
-from frontend.dashboard import disable_share_url
+from lightwell.frontend.dashboard import disable_share_url
 from tests.frontend.conftest import TOKEN, ServedApp, wait_for
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 import viser
 
-from backend.loop.thumbs import bayer_thumbnail_jpeg
-from backend.rig import CameraEntry, CameraMount, ConduitEntry, RigConfig, default_rig
-from backend.rig_geometry import rig_geometry
-from backend.telemetry import Thumbnail
-from controllers.vignette import VignetteCorrector, VignetteModel
-from frontend._common import decode_rgb
-from frontend.panel_scene3d import FRUSTUM_RGB, Scene3dPanel, frustum_pose
-from frontend.wall_cloud import NO_IMAGE_RGB, WallCloud, mount_geometry
-from hardware.sim.scenarios import build_rig
+from lightwell.backend.loop.thumbs import bayer_thumbnail_jpeg
+from lightwell.backend.rig import CameraEntry, CameraMount, ConduitEntry, RigConfig, default_rig
+from lightwell.backend.rig_geometry import rig_geometry
+from lightwell.backend.telemetry import Thumbnail
+from lightwell.controllers.vignette import VignetteCorrector, VignetteModel
+from lightwell.frontend._common import decode_rgb
+from lightwell.frontend.panel_scene3d import FRUSTUM_RGB, Scene3dPanel, frustum_pose
+from lightwell.frontend.wall_cloud import NO_IMAGE_RGB, WallCloud, mount_geometry
+from lightwell.hardware.sim.scenarios import build_rig
 
 RESOLUTION = (400, 276)
 

@@ -19,7 +19,7 @@ import viser
 from websockets.exceptions import InvalidHandshake, InvalidStatus
 from websockets.sync.client import connect
 
-from backend.bench.loadgen import free_port
+from lightwell.backend.bench.loadgen import free_port
 from tests.frontend.conftest import wait_for
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
@@ -83,7 +83,7 @@ def served(tmp_path_factory):
     env = {k: v for k, v in os.environ.items() if not k.startswith("LIGHTWELL_")}
     env.update(LIGHTWELL_DATA_DIR=str(tmp / "data"), LIGHTWELL_PORT=str(port),
                LIGHTWELL_API_TOKEN=TOKEN)
-    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve"], env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "lightwell.backend.cli", "serve"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     base = f"http://127.0.0.1:{port}"
 

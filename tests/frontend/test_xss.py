@@ -10,9 +10,9 @@ from typing import Any
 import httpx
 import pytest
 
-from backend.service import Service
-from backend.settings import Settings
-from frontend.markup import html_text, md_text
+from lightwell.backend.service import Service
+from lightwell.backend.settings import Settings
+from lightwell.frontend.markup import html_text, md_text
 from tests.backend.service_fixture import small_rig
 from tests.frontend.conftest import ServedApp, wait_for
 
@@ -51,7 +51,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
 @pytest.fixture(scope="module")
 def dashboard(service: Service) -> Any:
-    from frontend.dashboard import Dashboard
+    from lightwell.frontend.dashboard import Dashboard
 
     dash = Dashboard(service).start()
     yield dash
@@ -60,8 +60,8 @@ def dashboard(service: Service) -> Any:
 
 @pytest.fixture(scope="module")
 def served(service: Service, dashboard: Any) -> Any:
-    from backend.api.app import create_app
-    from backend.api.relay import mount_dashboard_relay
+    from lightwell.backend.api.app import create_app
+    from lightwell.backend.api.relay import mount_dashboard_relay
 
     app = create_app(service, close_service=False)
     mount_dashboard_relay(app, dashboard.port, None, relay_secret=dashboard.relay_secret)

@@ -2,7 +2,8 @@
 
 Run only inside a private network namespace, as root (``unshare -n python <this file>``): it
 brings ``lo`` up, adds 127.0.0.2 and 127.0.0.3, hosts one fake camera per address in a
-subprocess (``python -m hardware.aravis.fake``), drives them through ``AravisCamera`` and prints
+subprocess (``python -m lightwell.hardware.aravis.fake``), drives them through ``AravisCamera`` and
+prints
 one JSON line of measurements, which tests/hardware/test_aravis_camera.py asserts on. It refuses
 to run when any interface other than ``lo`` exists, so nothing ever reaches a real network. Every
 wait is bounded; only the PIDs it started are stopped.
@@ -30,9 +31,9 @@ from aravis_pattern import (  # noqa: E402
     pattern_index,
 )
 
-from controllers.types import CameraSettings  # noqa: E402
-from hardware.aravis import AravisCamera, AravisParams  # noqa: E402
-from hardware.base import CameraError  # noqa: E402
+from lightwell.controllers.types import CameraSettings  # noqa: E402
+from lightwell.hardware.aravis import AravisCamera, AravisParams  # noqa: E402
+from lightwell.hardware.base import CameraError  # noqa: E402
 
 IP_A = "127.0.0.2"
 IP_B = "127.0.0.3"
@@ -55,7 +56,8 @@ class FakeCameras:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
 
     def start(self, ip: str, serial: str) -> dict[str, Any]:
-        cmd = [sys.executable, "-m", "hardware.aravis.fake", "--ip", ip, "--serial", serial]
+        cmd = [sys.executable, "-m", "lightwell.hardware.aravis.fake",
+               "--ip", ip, "--serial", serial]
         cmd += ["--exit-on-stdin-eof", "--max-lifetime-s", "180"]
         proc = subprocess.Popen(cmd, cwd=REPO, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         self.procs[ip] = proc

@@ -70,7 +70,8 @@ def main() -> int:
                "LIGHTWELL_DASHBOARD": "false"}
         base = f"http://127.0.0.1:{port}/api/v1"
         fakes.start(IP_A, "LWS")
-        serve = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--rig", str(rig)],
+        serve = subprocess.Popen([sys.executable, "-m", "lightwell.backend.cli",
+                                  "serve", "--rig", str(rig)],
                                  cwd=REPO, env=env, stdout=subprocess.DEVNULL,
                                  stderr=subprocess.DEVNULL)
         try:

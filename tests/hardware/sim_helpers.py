@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from hardware.sim.camera import SimCamera, SimCameraConfig
-from hardware.sim.clock import SimClock
-from hardware.sim.optics import CameraGeometry, Vignetting
-from hardware.sim.scene_wall import WallScene
-from hardware.sim.sensor import SensorConfig
+from lightwell.hardware.sim.camera import SimCamera, SimCameraConfig
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.optics import CameraGeometry, Vignetting
+from lightwell.hardware.sim.scene_wall import WallScene
+from lightwell.hardware.sim.sensor import SensorConfig
 
 
 def wall_camera(

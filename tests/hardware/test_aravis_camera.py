@@ -19,7 +19,7 @@ from typing import Any
 
 import pytest
 
-from hardware.base import MissingDependency
+from lightwell.hardware.base import MissingDependency
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = Path(__file__).with_name("aravis_scenario.py")
@@ -32,7 +32,7 @@ def _missing_prerequisite() -> str | None:
         if shutil.which(tool) is None:
             return f"needs the '{tool}' command"
     try:
-        from hardware.aravis.gi_loader import load_aravis
+        from lightwell.hardware.aravis.gi_loader import load_aravis
 
         load_aravis()
     except MissingDependency as exc:

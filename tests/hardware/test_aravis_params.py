@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from hardware.aravis import AravisParams
+from lightwell.hardware.aravis import AravisParams
 
 REPO = Path(__file__).resolve().parents[2]
 

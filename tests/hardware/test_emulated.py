@@ -14,12 +14,12 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers.crf import ResponseCurve
-from controllers.synthesis import synthesize, synthesize_reference
-from controllers.types import CameraSettings
-from hardware import registry
-from hardware.base import CameraError
-from hardware.emulated import (
+from lightwell.controllers.crf import ResponseCurve
+from lightwell.controllers.synthesis import synthesize, synthesize_reference
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware import registry
+from lightwell.hardware.base import CameraError
+from lightwell.hardware.emulated import (
     MEMORIAL_CROP,
     Crop,
     EmulatedCamera,
@@ -29,16 +29,16 @@ from hardware.emulated import (
     default_stack_dir,
     load_stack,
 )
-from hardware.emulated.calibration import calibrate_stack
-from hardware.emulated.expose import SensorNoise, expose_bgr_levels, mosaic
-from hardware.emulated.radiance import StackRadiance
-from hardware.emulated.rig import EmulatedRig
-from hardware.emulated.scene import EmulatedScene, Window, layout_windows
-from hardware.emulated.stack import BracketStack
-from hardware.sim.clock import SimClock
-from hardware.sim.events import LightSwitch, Pan, PassingLamp, Timeline
-from hardware.sim.scenarios import build_rig, get_scenario
-from hardware.sim.variant import CameraVariant, mismatch_factors
+from lightwell.hardware.emulated.calibration import calibrate_stack
+from lightwell.hardware.emulated.expose import SensorNoise, expose_bgr_levels, mosaic
+from lightwell.hardware.emulated.radiance import StackRadiance
+from lightwell.hardware.emulated.rig import EmulatedRig
+from lightwell.hardware.emulated.scene import EmulatedScene, Window, layout_windows
+from lightwell.hardware.emulated.stack import BracketStack
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.events import LightSwitch, Pan, PassingLamp, Timeline
+from lightwell.hardware.sim.scenarios import build_rig, get_scenario
+from lightwell.hardware.sim.variant import CameraVariant, mismatch_factors
 
 H, W = 48, 64
 TIMES = [2.0 ** -k for k in range(7)]  # 1 s … 1/64 s, one stop apart
@@ -408,7 +408,7 @@ def test_registry_backend_emulated(stack_dir: Path) -> None:
 
 
 def test_rig_file_cameras_of_backend_emulated(stack_dir: Path) -> None:
-    from backend.rig import open_rig, parse_rig
+    from lightwell.backend.rig import open_rig, parse_rig
 
     params = {"stack_dir": str(stack_dir), "resolution": [16, 12], "real_time": False}
     rig = parse_rig({"cameras": [{"id": "left", "backend": "emulated",
@@ -430,7 +430,7 @@ def test_cli_evaluate_any_stack(stack_dir: Path, tmp_path: Path) -> None:
 
     from typer.testing import CliRunner
 
-    from backend.cli import app
+    from lightwell.backend.cli import app
 
     runner = CliRunner()
     r = runner.invoke(app, ["evaluate", "--stack", str(stack_dir), "--seconds", "0.5",
@@ -450,14 +450,15 @@ def test_cli_evaluate_any_stack(stack_dir: Path, tmp_path: Path) -> None:
 def test_memorial_emulation_against_real_captures() -> None:
     """Leave-one-out, every exposure from its nearest other one (hardware/emulated/accuracy.py).
 
-    Measured (python -m hardware.emulated.accuracy): median RMSE 2.41 % of full scale from the
+    Measured (python -m lightwell.hardware.emulated.accuracy): median RMSE 2.41 % of full scale
+    from the
     next longer exposure (the nearest-exposure rule's choice at a tie), 2.84 % from the next
     shorter; worst 6.10 % and 7.33 %. The per-level floor (the best per-level map of the source,
     fitted on the target itself) has medians 2.02 % and 2.58 %: what remains is the film's grain
     and flare, not the emulator. BorealHDR reports < 1.8 % on its digital camera.
     """
-    from hardware.emulated.accuracy import pair_errors, summarize
-    from hardware.emulated.options import MEMORIAL_OPTIONS
+    from lightwell.hardware.emulated.accuracy import pair_errors, summarize
+    from lightwell.hardware.emulated.options import MEMORIAL_OPTIONS
 
     stack = load_stack(MEMORIAL, crop=MEMORIAL_OPTIONS.crop)
     assert stack.shape == (712, 500)
@@ -474,7 +475,7 @@ def test_memorial_emulation_against_real_captures() -> None:
 @needs_memorial
 @pytest.mark.slow
 def test_closed_loop_on_memorial_emulated() -> None:
-    from backend.evaluate.run import run_scenario
+    from lightwell.backend.evaluate.run import run_scenario
 
     trace = run_scenario("memorial-emulated", "pid-consensus", seconds=3, cameras=2,
                          resolution=(200, 138))

@@ -2,8 +2,8 @@
 
 import pytest
 
-from hardware import registry
-from hardware.base import HardwareError, MissingDependency
+from lightwell.hardware import registry
+from lightwell.hardware.base import HardwareError, MissingDependency
 
 
 def test_names():

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from controllers.types import CameraSettings
-from hardware.sim.clock import SimClock
-from hardware.sim.light import SimLight
-from hardware.sim.scenarios import build_rig
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.light import SimLight
+from lightwell.hardware.sim.scenarios import build_rig
 
 
 def test_power_follows_duty_seed_000() -> None:

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from controllers.types import CameraSettings
-from hardware.sim.camera import SimCamera, SimCameraConfig
-from hardware.sim.events import LightSwitch, SpeedChange, Timeline
-from hardware.sim.motion import Ramp
-from hardware.sim.optics import CameraGeometry
-from hardware.sim.scene_conduit import ConduitScene
-from hardware.sim.scene_hdr import HdrScene
-from hardware.sim.sensor import SensorConfig
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.camera import SimCamera, SimCameraConfig
+from lightwell.hardware.sim.events import LightSwitch, SpeedChange, Timeline
+from lightwell.hardware.sim.motion import Ramp
+from lightwell.hardware.sim.optics import CameraGeometry
+from lightwell.hardware.sim.scene_conduit import ConduitScene
+from lightwell.hardware.sim.scene_hdr import HdrScene
+from lightwell.hardware.sim.sensor import SensorConfig
 
 
 def test_ramp_values_and_exact_travel():

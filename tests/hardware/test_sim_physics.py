@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from controllers.types import CameraSettings
-from hardware.sim.optics import CameraGeometry, Vignetting, vignetting_map
-from hardware.sim.response import as_response_lut, gamma_lut
-from hardware.sim.sensor import NoiseTerms
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.optics import CameraGeometry, Vignetting, vignetting_map
+from lightwell.hardware.sim.response import as_response_lut, gamma_lut
+from lightwell.hardware.sim.sensor import NoiseTerms
 from tests.hardware.sim_helpers import wall_camera
 
 
@@ -109,9 +109,9 @@ def test_response_lut_protocol_and_plugin() -> None:
 
 
 def test_motion_blur_follows_exposure_and_speed() -> None:
-    from hardware.sim.camera import SimCamera, SimCameraConfig
-    from hardware.sim.scene_conduit import ConduitScene
-    from hardware.sim.sensor import SensorConfig
+    from lightwell.hardware.sim.camera import SimCamera, SimCameraConfig
+    from lightwell.hardware.sim.scene_conduit import ConduitScene
+    from lightwell.hardware.sim.sensor import SensorConfig
 
     scene = ConduitScene(speed_mps=2.0, ambient_lx=100.0, seed=3)
     cfg = SimCameraConfig(geometry=CameraGeometry(width=320, height=220, yaw_deg=90.0),

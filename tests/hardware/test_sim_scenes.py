@@ -9,13 +9,13 @@ import cv2
 import numpy as np
 import pytest
 
-from controllers.types import CameraSettings
-from hardware.base import MissingDependency
-from hardware.sim.events import LightSwitch, PassingLamp
-from hardware.sim.led import LedResponse
-from hardware.sim.scenarios import PACKAGED_SCENES_DIR, SCENARIOS, build_rig, scenes_dir
-from hardware.sim.scene_hdr import HdrScene, load_radiance
-from hardware.sim.scene_wall import WallScene
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import MissingDependency
+from lightwell.hardware.sim.events import LightSwitch, PassingLamp
+from lightwell.hardware.sim.led import LedResponse
+from lightwell.hardware.sim.scenarios import PACKAGED_SCENES_DIR, SCENARIOS, build_rig, scenes_dir
+from lightwell.hardware.sim.scene_hdr import HdrScene, load_radiance
+from lightwell.hardware.sim.scene_wall import WallScene
 from tests.hardware.sim_helpers import wall_camera
 
 S = CameraSettings(6000.0, 17.0)
@@ -67,7 +67,7 @@ def test_light_switch_scales_irradiance_at_t() -> None:
 
 
 def test_every_scenario_builds_and_renders() -> None:
-    from hardware.emulated.rig import default_stack_dir
+    from lightwell.hardware.emulated.rig import default_stack_dir
 
     for name in SCENARIOS:  # all ship with the project but the real-image one
         if SCENARIOS[name].scene_kind == "emulated" and not default_stack_dir(name).is_dir():

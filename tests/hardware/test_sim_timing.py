@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.types import CameraSettings
-from hardware.base import CameraError
-from hardware.sim.clock import SimClock
-from hardware.sim.scenarios import build_rig
+from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.base import CameraError
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.scenarios import build_rig
 from tests.hardware.sim_helpers import wall_camera
 
 

@@ -11,22 +11,27 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from controllers.types import CameraSettings
-from controllers.vignette import VignetteModel, gain_map
-from hardware.sim.camera import SimCamera, SimCameraConfig
-from hardware.sim.clock import SimClock
-from hardware.sim.flicker import flicker_gain
-from hardware.sim.led import LedResponse
-from hardware.sim.led_timing import LedTiming
-from hardware.sim.light import SimLight, SimLightConfig
-from hardware.sim.measured import MEMORIAL_TABLE, memorial_table, read_table, recover_memorial
-from hardware.sim.optics import CameraGeometry, Vignetting
-from hardware.sim.response import filmic_encode, output_lut, srgb_encode
-from hardware.sim.rig import SimRig
-from hardware.sim.scenarios import build_rig
-from hardware.sim.scene_wall import WallScene
-from hardware.sim.sensor import SensorConfig
-from hardware.sim.variant import PRESETS, CameraVariant, get_variant, mismatch_factors
+from lightwell.controllers.types import CameraSettings
+from lightwell.controllers.vignette import VignetteModel, gain_map
+from lightwell.hardware.sim.camera import SimCamera, SimCameraConfig
+from lightwell.hardware.sim.clock import SimClock
+from lightwell.hardware.sim.flicker import flicker_gain
+from lightwell.hardware.sim.led import LedResponse
+from lightwell.hardware.sim.led_timing import LedTiming
+from lightwell.hardware.sim.light import SimLight, SimLightConfig
+from lightwell.hardware.sim.measured import (
+    MEMORIAL_TABLE,
+    memorial_table,
+    read_table,
+    recover_memorial,
+)
+from lightwell.hardware.sim.optics import CameraGeometry, Vignetting
+from lightwell.hardware.sim.response import filmic_encode, output_lut, srgb_encode
+from lightwell.hardware.sim.rig import SimRig
+from lightwell.hardware.sim.scenarios import build_rig
+from lightwell.hardware.sim.scene_wall import WallScene
+from lightwell.hardware.sim.sensor import SensorConfig
+from lightwell.hardware.sim.variant import PRESETS, CameraVariant, get_variant, mismatch_factors
 
 MEMORIAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "memorial"
 
@@ -102,7 +107,7 @@ def test_memorial_table_regenerates_from_the_stack(tmp_path) -> None:
     shipped = read_table(MEMORIAL_TABLE)
     again = recover_memorial(MEMORIAL)
     assert float(np.max(np.abs(np.log(again) - np.log(shipped)))) < 1e-3
-    from hardware.sim.measured import main, write_table
+    from lightwell.hardware.sim.measured import main, write_table
 
     main([str(MEMORIAL), "--out", str(tmp_path / "m.csv")])
     np.testing.assert_allclose(read_table(tmp_path / "m.csv"), again, rtol=1e-8)

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hardware.talon import frames
+from lightwell.hardware.talon import frames
 
 
 def test_duty_to_demand_matches_talon_scaling() -> None:

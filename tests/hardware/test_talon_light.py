@@ -12,10 +12,10 @@ import can
 import pydantic
 import pytest
 
-from hardware.base import LightError
-from hardware.sim.talon import SimTalonParams, SimTalonSrx
-from hardware.talon import frames
-from hardware.talon.light import TalonSrxLight, TalonSrxParams
+from lightwell.hardware.base import LightError
+from lightwell.hardware.sim.talon import SimTalonParams, SimTalonSrx
+from lightwell.hardware.talon import frames
+from lightwell.hardware.talon.light import TalonSrxLight, TalonSrxParams
 from tests import waiting
 
 

@@ -8,8 +8,8 @@ from collections.abc import Callable, Iterator
 import can
 import pytest
 
-from hardware.sim.talon import SimTalonParams, SimTalonSrx
-from hardware.talon import frames
+from lightwell.hardware.sim.talon import SimTalonParams, SimTalonSrx
+from lightwell.hardware.talon import frames
 from tests import waiting
 
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-from hardware.sim.talon import SimTalonSrx
-from hardware.talon.light import TalonSrxLight, TalonSrxParams
+from lightwell.hardware.sim.talon import SimTalonSrx
+from lightwell.hardware.talon.light import TalonSrxLight, TalonSrxParams
 from tests import waiting
 
 REPO = Path(__file__).resolve().parents[2]
@@ -81,7 +81,7 @@ def ptys() -> Iterator[tuple[str, str]]:
 def test_cross_process_control_over_slcan(ptys: tuple[str, str]) -> None:
     sim_pty, light_pty = ptys
     sim = subprocess.Popen(
-        [sys.executable, "-m", "hardware.sim.talon", "--interface", "slcan",
+        [sys.executable, "-m", "lightwell.hardware.sim.talon", "--interface", "slcan",
          "--channel", sim_pty, "--idle-exit-s", "0.3", "--duration-s", "20"],
         cwd=REPO, env=ENV, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -114,7 +114,7 @@ def test_cross_process_control_over_slcan(ptys: tuple[str, str]) -> None:
 LIGHT_PROCESS = textwrap.dedent(
     """
     import sys, time
-    from hardware.talon.light import TalonSrxLight, TalonSrxParams
+    from lightwell.hardware.talon.light import TalonSrxLight, TalonSrxParams
     light = TalonSrxLight(TalonSrxParams(
         interface="slcan", channel=sys.argv[1], bus_options={"sleep_after_open": 0}))
     light.set_duty(0.5)

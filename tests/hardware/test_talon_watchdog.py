@@ -21,13 +21,13 @@ from typing import Any
 
 import can
 
-from hardware.sim.talon import SimTalonSrx
-from hardware.talon.light import TalonSrxLight, TalonSrxParams
+from lightwell.hardware.sim.talon import SimTalonSrx
+from lightwell.hardware.talon.light import TalonSrxLight, TalonSrxParams
 from tests import waiting
 
 
 def _child(name: str, results: Any) -> None:
-    from backend.worker.priority import raise_priority
+    from lightwell.backend.worker.priority import raise_priority
 
     raise_priority()
     try:
