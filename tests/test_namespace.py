@@ -15,8 +15,11 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 FOLDERS = ("backend", "frontend", "controllers", "hardware")
-# a module path in a string: registry entries, ``python -m`` arguments, monkeypatch targets
-BARE_IN_TEXT = re.compile(rf"""(["'`]|-m )({"|".join(FOLDERS)})\.[a-z_]""")
+# a module path in a string (registry entries, ``python -m`` arguments, monkeypatch targets),
+# or an import statement inside one (code run with ``python -c``)
+_NAMES = "|".join(FOLDERS)
+BARE_IN_TEXT = re.compile(rf"""(["'`]|-m )({_NAMES})\.[a-z_]"""
+                          rf"""|(?:\b|\\n)(?:from|import) ({_NAMES})\b[.\s,;]""")
 
 
 def _sources() -> list[Path]:
@@ -42,6 +45,9 @@ def test_the_guard_catches_bare_imports() -> None:
     assert bare_imports("from lightwell.backend import cli\nfrom . import x\n") == []
     assert BARE_IN_TEXT.search('"controllers.consensus"')
     assert BARE_IN_TEXT.search("python -m backend.cli serve")
+    assert BARE_IN_TEXT.search('code = "import sys; from hardware.base import X"')
+    assert BARE_IN_TEXT.search(r'"import json\nfrom backend.worker import x"')
+    assert BARE_IN_TEXT.search("import backend, os")
     assert not BARE_IN_TEXT.search('"lightwell.controllers.consensus"')
 
 

@@ -27,7 +27,7 @@ from lightwell.backend.api import (
     ws,
 )
 from lightwell.backend.api.allow import AllowHeaderMiddleware
-from lightwell.backend.api.deps import AUTH_RESPONSES, ReadDep
+from lightwell.backend.api.deps import AUTH_RESPONSES, KnownQuery, ReadDep
 from lightwell.backend.api.docs import mount_offline_docs
 from lightwell.backend.api.guard import Guard, document_refusals
 from lightwell.backend.jsonsafe import json_safe
@@ -54,10 +54,10 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
     mount_offline_docs(app)
     app.state.service = service
     app.state.telemetry_encoder = ws.Encoder(service.hub)  # shared by every WebSocket client
-    app.include_router(routes_status.router, prefix=PREFIX)
+    app.include_router(routes_status.router, prefix=PREFIX, dependencies=[KnownQuery])
     for module in (routes_control, routes_cameras, routes_runs, routes_calibrations,
                    routes_motion):
-        app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep],
+        app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep, KnownQuery],
                            responses=AUTH_RESPONSES)
     app.include_router(ws.router)
     openapi = app.openapi

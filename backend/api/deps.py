@@ -108,3 +108,27 @@ def require_read(request: Request, credentials: Annotated[
 
 TokenDep = Depends(require_token)
 ReadDep = Depends(require_read)
+
+
+def known_query_only(request: Request) -> None:
+    """422 naming any query parameter the route does not take: a misspelt filter
+    (``?camera=cam0`` for ``?camera_id=cam0``) must not silently return everything."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None:
+        return
+    known: set[str] = set()
+    todo = [dependant]
+    while todo:  # the route's own parameters and those of every dependency under it
+        dep = todo.pop()
+        known |= {p.alias for p in dep.query_params}
+        todo += dep.dependencies
+    unknown = sorted(set(request.query_params) - known)
+    if unknown:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, detail=[
+            {"loc": ["query", name], "msg": f"unknown query parameter {name!r} (this operation "
+             f"takes: {', '.join(sorted(known)) or 'none'})", "type": "extra_forbidden"}
+            for name in unknown])
+
+
+KnownQuery = Depends(known_query_only)

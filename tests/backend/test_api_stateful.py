@@ -31,15 +31,21 @@ def test_stateful_sequences_keep_to_the_schema(service, monkeypatch):
     monkeypatch.setattr(guard, "STATE_BURST", 1e9)
     schema = schemathesis.openapi.from_asgi("/openapi.json", create_app(service,
                                                                         close_service=False))
+
+    @schema.auth()  # as the schema's security scheme says (left out where negative cases test it)
+    class BearerToken:
+        def get(self, case, context):
+            return TOKEN
+
+        def set(self, case, data, context):
+            case.headers = {**(case.headers or {}), "Authorization": f"Bearer {data}"}
+
     machine = schema.as_state_machine()
 
     class WithToken(machine):  # type: ignore[misc, valid-type]
         def setup(self):
             if service.run_id is not None:  # every sequence from the same state
                 service.stop_run()
-
-        def get_call_kwargs(self, case):
-            return {"headers": {"Authorization": f"Bearer {TOKEN}"}}
 
         def validate_response(self, response, case, additional_checks=(), **kwargs):
             assert response.status_code < 500, (case.method, case.path, response.text[:300])

@@ -102,3 +102,17 @@ def test_cors_origins_from_the_environment(monkeypatch):
     assert load_settings().cors_origins == ["https://ops.example", "http://localhost:3000"]
     monkeypatch.setenv("LIGHTWELL_CORS_ORIGINS", '["https://ops.example"]')
     assert load_settings().cors_origins == ["https://ops.example"]
+
+
+@pytest.mark.parametrize("path, wrong", [
+    ("/api/v1/samples?camera=cam0", "camera"),  # camera_id misspelt: not "every camera"
+    ("/api/v1/events?level=error&since=0", "since"),
+    ("/api/v1/runs?x=1", "x"),
+])
+def test_an_unknown_query_parameter_is_named_not_ignored(ws_client, path, wrong):
+    r = ws_client.get(path)
+    assert r.status_code == 422, r.text
+    (err,) = r.json()["detail"]
+    assert err["loc"] == ["query", wrong] and "unknown query parameter" in err["msg"]
+    # the parameters the operation does take still work
+    assert ws_client.get(path.split("?")[0]).status_code == 200

@@ -128,7 +128,7 @@ def test_the_lock_names_its_holder_and_is_free_again_after_release(tmp_path):
 
 
 def test_the_lock_is_released_when_its_holder_is_killed(tmp_path):
-    code = ("import sys, time; from backend.instance_lock import InstanceLock; "
+    code = ("import sys, time; from lightwell.backend.instance_lock import InstanceLock; "
             f"InstanceLock(__import__('pathlib').Path({str(tmp_path)!r})); "
             "print('held', flush=True); time.sleep(60)")
     holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
@@ -147,5 +147,6 @@ def _interpreter_start_s() -> float:
     """What starting Python and importing the command and its settings costs on this machine
     now (the 2 s budget is for what Lightwell does after that: it takes the lock first)."""
     started = time.monotonic()
-    subprocess.run([sys.executable, "-c", "import backend.cli, backend.serve"], check=True)
+    subprocess.run([sys.executable, "-c", "import lightwell.backend.cli, lightwell.backend.serve"],
+                   check=True)
     return time.monotonic() - started

@@ -68,7 +68,7 @@ def test_worker_runs_ahead_of_the_api_process(tmp_path):
 @pytest.mark.skipif(not ROOT, reason="dropping privileges to test the refusal needs root")
 def test_refusal_is_reported_and_the_worker_carries_on():
     # imports first: an unprivileged user cannot read the interpreter's files under /root
-    code = ("import json, os\nfrom backend.worker.priority import raise_priority\n"
+    code = ("import json, os\nfrom lightwell.backend.worker.priority import raise_priority\n"
             "os.setgid(65534); os.setuid(65534)\np = raise_priority()\n"
             "print(json.dumps({'nice': p.nice, 'refused': p.refused, 'ok': p.ok,"
             " 'text': p.describe()}))")
@@ -83,7 +83,7 @@ def test_refusal_is_reported_and_the_worker_carries_on():
 
 def test_raise_priority_twice_keeps_what_it_set():
     """A second call (nothing to change) reports success and the same priority."""
-    code = ("import json\nfrom backend.worker.priority import raise_priority\n"
+    code = ("import json\nfrom lightwell.backend.worker.priority import raise_priority\n"
             "a = raise_priority(); b = raise_priority()\n"
             "print(json.dumps([a.nice, b.nice, b.own_session, a.refused, b.refused]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

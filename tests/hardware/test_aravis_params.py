@@ -48,9 +48,9 @@ def test_importing_the_backend_does_not_import_gi() -> None:
 def test_missing_pygobject_names_what_to_install() -> None:
     code = (
         "import sys; sys.modules['gi'] = None\n"
-        "from hardware.aravis import AravisParams\n"
-        "from hardware.aravis.camera import AravisCamera\n"
-        "from hardware.base import MissingDependency\n"
+        "from lightwell.hardware.aravis import AravisParams\n"
+        "from lightwell.hardware.aravis.camera import AravisCamera\n"
+        "from lightwell.hardware.base import MissingDependency\n"
         "try:\n"
         "    AravisCamera(AravisParams(ip='127.0.0.2'))\n"
         "except MissingDependency as exc:\n"

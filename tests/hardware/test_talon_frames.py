@@ -116,8 +116,8 @@ def test_control_frame_round_trip(demand: int, device_id: int, inverted: bool) -
 def test_missing_package_names_what_to_install(package: str) -> None:
     code = (
         f"import sys; sys.modules[{package!r}] = None\n"
-        "from hardware.base import MissingDependency\n"
-        "try:\n    import hardware.talon.light\n"
+        "from lightwell.hardware.base import MissingDependency\n"
+        "try:\n    import lightwell.hardware.talon.light\n"
         "except MissingDependency as exc:\n    print(exc)\n"
     )
     repo = Path(__file__).resolve().parents[2]
