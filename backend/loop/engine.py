@@ -288,6 +288,10 @@ class ControlLoop:
                     cam.apply(self.settings[cam_id])
                 except HardwareError as exc:
                     self.event("error", "camera-apply", f"{cam_id}: {exc}", camera_id=cam_id)
+                # a driver that answered, even with an error, is progress: a GigE camera that
+                # has just vanished holds a register write for its control timeout, and that
+                # with the next grab's wait must not read as a hung worker
+                self.progress()
         if self.light is not None and self.light_fault is None:
             try:
                 self.light.set_duty(self.duty)
