@@ -125,7 +125,7 @@ def known_query_only(request: Request) -> None:
         todo += dep.dependencies
     unknown = sorted(set(request.query_params) - known)
     if unknown:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, detail=[
+        raise HTTPException(422, detail=[
             {"loc": ["query", name], "msg": f"unknown query parameter {name!r} (this operation "
              f"takes: {', '.join(sorted(known)) or 'none'})", "type": "extra_forbidden"}
             for name in unknown])
