@@ -15,7 +15,8 @@ fault (a Talon fault, over-temperature, no status frames on the CAN bus) or whos
 be read is put in its safe state (``safe_off``: duty 0, output disabled) and held there while
 the fault lasts, with a ``light-fault`` event when it appears and ``light-fault-cleared`` when
 it clears; then the controller restarts from duty 0. ``progress`` is called after the grabs
-(the worker beats its heartbeat there). Cycles that overrun the frame period shed the
+(evaluation moves its virtual clock there); ``heartbeat`` after them and after each camera's
+settings are written (the worker's liveness). Cycles that overrun the frame period shed the
 dashboard's thumbnails and the diagnostics first (:mod:`lightwell.backend.loop.shed`;
 ``shed_level``,
 ``shed`` and ``overruns`` in the loop status), never the control.
@@ -113,6 +114,7 @@ class ControlLoop:
         initial_duty: float = 0.0,
         grab_timeout_s: float = 1.0,
         progress: Callable[[], None] | None = None,
+        heartbeat: Callable[[], None] | None = None,
         luma_max_side: int = 512,
         thumbnail_hz: float = 8.0,
         diagnostics_hz: float = 10.0,
@@ -130,6 +132,9 @@ class ControlLoop:
         self.sink: Sink = sink or (lambda _msg: None)
         self.grab_timeout_s = grab_timeout_s
         self.progress = progress or (lambda: None)
+        # the worker's liveness, also while drivers take their time (after each camera's
+        # settings are written): a hung loop is one that stops calling it
+        self.heartbeat = heartbeat or (lambda: None)
         self.observer = Observer(luma_max_side)
         self.light_history = LightStatusHistory()  # what lit each frame (duty_history.py)
         self.thumb_limiter = RateLimiter(thumbnail_hz)
@@ -264,6 +269,7 @@ class ControlLoop:
             frames[cam_id] = frame
             self._online(cam_id)
         self.progress()
+        self.heartbeat()
         return frames, time.perf_counter() - start
 
     def _inline_timeout_s(self, cam_id: str) -> float:
@@ -291,7 +297,7 @@ class ControlLoop:
                 # a driver that answered, even with an error, is progress: a GigE camera that
                 # has just vanished holds a register write for its control timeout, and that
                 # with the next grab's wait must not read as a hung worker
-                self.progress()
+                self.heartbeat()
         if self.light is not None and self.light_fault is None:
             try:
                 self.light.set_duty(self.duty)

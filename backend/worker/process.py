@@ -124,7 +124,7 @@ def worker_main(
 
     loop = ControlLoop(hardware.cameras, hardware.light, hardware.clock, state, rig.limits,
                        outbox.put, initial_settings=initial, initial_duty=safe_duty,
-                       grab_timeout_s=rig.grab_timeout_s, progress=beat,
+                       grab_timeout_s=rig.grab_timeout_s, heartbeat=beat,
                        motion=motion_watch_for(rig))
     loop.event("info", "worker-start", f"worker started (pid in heartbeat); light at safe duty "
                f"{safe_duty}", safe_duty=safe_duty)
