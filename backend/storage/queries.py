@@ -73,13 +73,8 @@ def _query(table: Any, columns: tuple[str, ...], where: list[Any], run_id: int |
             .order_by(*keys).limit(limit).offset(offset))
 
 
-def iter_samples(engine: Engine, kind: str, run_id: int | None = None,
-                 camera_id: str | None = None, t_start_s: float | None = None,
-                 t_end_s: float | None = None, limit: int = 1000, offset: int = 0,
-                 chunk: int = 500) -> Iterator[list[dict[str, Any]]]:
-    """:func:`samples`, ``chunk`` rows at a time, read as they are sent (a response streams
-    them: memory stays one chunk, whatever the page size). Arguments are validated before the
-    first chunk is asked for (ValueError at the call, not mid-stream)."""
+def _sample_filter(kind: str, camera_id: str | None) -> tuple[Any, tuple[str, ...], list[Any]]:
+    """(table, columns, where) of the ``kind`` samples, filtered by camera when one is given."""
     columns = sample_columns(kind)
     table = CameraSample if kind == "camera" else LightSample
     where = []
@@ -87,6 +82,17 @@ def iter_samples(engine: Engine, kind: str, run_id: int | None = None,
         if kind != "camera":
             raise ValueError("camera_id: light samples have no camera; drop the filter")
         where.append(CameraSample.camera_id == v.text_field("camera_id", camera_id))
+    return table, columns, where
+
+
+def iter_samples(engine: Engine, kind: str, run_id: int | None = None,
+                 camera_id: str | None = None, t_start_s: float | None = None,
+                 t_end_s: float | None = None, limit: int = 1000, offset: int = 0,
+                 chunk: int = 500) -> Iterator[list[dict[str, Any]]]:
+    """:func:`samples`, ``chunk`` rows at a time, read as they are sent (a response streams
+    them: memory stays one chunk, whatever the page size). Arguments are validated before the
+    first chunk is asked for (ValueError at the call, not mid-stream)."""
+    table, columns, where = _sample_filter(kind, camera_id)
     query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset)
 
     def chunks() -> Iterator[list[dict[str, Any]]]:
@@ -102,13 +108,7 @@ def samples(engine: Engine, kind: str, run_id: int | None = None, camera_id: str
             t_start_s: float | None = None, t_end_s: float | None = None,
             limit: int = 1000, offset: int = 0) -> list[dict[str, Any]]:
     """Camera or light samples matching the filters, ordered by ``t_s``."""
-    columns = sample_columns(kind)
-    table = CameraSample if kind == "camera" else LightSample
-    where = []
-    if camera_id is not None:
-        if kind != "camera":
-            raise ValueError("camera_id: light samples have no camera; drop the filter")
-        where.append(CameraSample.camera_id == v.text_field("camera_id", camera_id))
+    table, columns, where = _sample_filter(kind, camera_id)
     return _select(engine, table, columns, where, run_id, t_start_s, t_end_s, limit, offset)
 
 
