@@ -24,9 +24,21 @@ from lightwell.frontend.screenshot import CHROMIUM, CHROMIUM_ARGS, NO_RENDERER_N
 from tests import waiting
 
 TOKEN = "frontend-test-token-of-the-dashboard-browser-tests"
+TARGET_SLIDER = '[role=slider][aria-valuemax="254"]'
+LOAD_TIMEOUT_MS = 120_000  # viser's page and its JS: slow on a busy machine
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "artifacts" / "frontend"
 DOCS = REPO / "docs"
+
+
+def open_dashboard(page: Any, url: str, state: str = "attached") -> Any:
+    """Load the dashboard at ``url`` in ``page`` and wait until its target slider is there
+    (``state`` "attached"; "visible" where it must also be enabled); returns the page."""
+    page.set_default_timeout(30_000)
+    page.set_default_navigation_timeout(LOAD_TIMEOUT_MS)
+    page.goto(url)
+    page.wait_for_selector(TARGET_SLIDER, state=state, timeout=LOAD_TIMEOUT_MS)
+    return page
 
 
 def wait_for(cond: Callable[[], Any], timeout_s: float = 20.0, what: str = "condition") -> Any:

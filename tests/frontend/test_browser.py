@@ -18,11 +18,18 @@ from lightwell.backend.service import Service
 from lightwell.backend.telemetry import Thumbnail
 from lightwell.frontend.panel_gp import X_LABEL
 from lightwell.frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
-from tests.frontend.conftest import ARTIFACTS, TOKEN, ServedApp, docs_state, wait_for
+from tests.frontend.conftest import (
+    ARTIFACTS,
+    TARGET_SLIDER,
+    TOKEN,
+    ServedApp,
+    docs_state,
+    open_dashboard,
+    wait_for,
+)
 
 CAMERAS = ("cam0", "cam1", "cam2", "cam3")
 RUN_NAME = "north-wall-A7"
-TARGET_SLIDER = '[role=slider][aria-valuemax="254"]'
 
 THUMB_CHANGES = """(ms) => new Promise(resolve => {
   const imgs = Array.from(document.querySelectorAll('img[src^="blob:"]'));
@@ -37,15 +44,12 @@ THUMB_CHANGES = """(ms) => new Promise(resolve => {
 def page(browser: Any, served: ServedApp, docs_at_start: Any) -> Any:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     pg = browser.new_page()
-    pg.set_default_timeout(30_000)
-    pg.set_default_navigation_timeout(120_000)  # viser's page: slow on a busy machine
-    pg.goto(f"{served.url}/?token={TOKEN}")  # → HttpOnly cookie, redirect to /
-    assert pg.url.rstrip("/") == served.url
-    try:
-        pg.wait_for_selector(TARGET_SLIDER, timeout=120_000)  # viser's JS: slow on a busy machine
+    try:  # ?token= → HttpOnly cookie, redirect to /
+        open_dashboard(pg, f"{served.url}/?token={TOKEN}", state="visible")
     except Exception:
         pg.screenshot(path=str(ARTIFACTS / "dashboard-not-loaded.png"))
         raise
+    assert pg.url.rstrip("/") == served.url
     yield pg
     pg.close()
 
@@ -143,10 +147,8 @@ def test_a_second_dashboard_sees_the_same_state(browser: Any, served: ServedApp,
                                                 service: Service) -> None:
     other = browser.new_page()  # same context: carries the cookie from the first visit
     try:
-        other.set_default_navigation_timeout(120_000)
-        other.goto(f"{served.url}/")
         # attached: in bracketing (the test above) the slider is disabled and its thumb hidden
-        other.wait_for_selector(TARGET_SLIDER, state="attached", timeout=120_000)
+        open_dashboard(other, f"{served.url}/")
         want = str(int(service.state.target_brightness))
         other.wait_for_function(
             f"document.querySelector('{TARGET_SLIDER}').getAttribute('aria-valuenow') === '{want}'")

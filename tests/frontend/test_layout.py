@@ -12,10 +12,17 @@ import pytest
 
 from lightwell.backend.service import Service
 from lightwell.frontend.screenshot import IMAGES_SHOWN, PLOTS_WITH_DATA
-from tests.frontend.conftest import ARTIFACTS, TOKEN, ServedApp, docs_state, wait_for
+from tests.frontend.conftest import (
+    ARTIFACTS,
+    TARGET_SLIDER,
+    TOKEN,
+    ServedApp,
+    docs_state,
+    open_dashboard,
+    wait_for,
+)
 
 VIEWPORTS = [(390, 844), (768, 1024), (1024, 768), (1440, 900)]
-TARGET_SLIDER = '[role=slider][aria-valuemax="254"]'
 
 # Every element matching each selector (and, for the curves, each drawn plot): its box, and
 # the first ancestor that clips it sideways (overflow-x not visible and narrower than it).
@@ -95,11 +102,8 @@ def check_boxes(boxes: dict[str, list[dict]], width: int, minimum: dict[str, int
 @pytest.fixture(scope="module")
 def layout_page(browser: Any, served: ServedApp, docs_at_start: Any) -> Any:
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    pg = browser.new_page()
-    pg.set_default_timeout(30_000)
-    pg.set_default_navigation_timeout(120_000)  # viser's page: slow on a busy machine
-    pg.goto(f"{served.url}/?token={TOKEN}")  # the cookie for every page of the context
-    pg.wait_for_selector(TARGET_SLIDER, state="attached", timeout=120_000)
+    # the cookie for every page of the context
+    pg = open_dashboard(browser.new_page(), f"{served.url}/?token={TOKEN}")
     yield pg
     pg.close()
 
@@ -111,10 +115,7 @@ def test_every_panel_is_drawn_inside_the_viewport(layout_page: Any, browser: Any
     page = browser.new_page()  # (a persistent context's pages take their size afterwards)
     try:
         page.set_viewport_size({"width": width, "height": height})
-        page.set_default_timeout(30_000)
-        page.set_default_navigation_timeout(120_000)
-        page.goto(f"{served.url}/")
-        page.wait_for_selector(TARGET_SLIDER, state="attached", timeout=120_000)
+        open_dashboard(page, f"{served.url}/")
         page.wait_for_function(f"({IMAGES_SHOWN})() >= 1")
         page.wait_for_function(f"({PLOTS_WITH_DATA})() >= 4")
         page.screenshot(path=str(ARTIFACTS / f"layout-{width}x{height}.png"))
