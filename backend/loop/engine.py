@@ -39,7 +39,7 @@ from lightwell.backend.loop.flicker_watch import FlickerWatch
 from lightwell.backend.loop.motion_watch import MotionWatch
 from lightwell.backend.loop.observe import Observer
 from lightwell.backend.loop.shed import FramePeriod, Shedder
-from lightwell.backend.loop.thumbs import RateLimiter, bayer_thumbnail_jpeg, mono_thumbnail_jpeg
+from lightwell.backend.loop.thumbs import RateLimiter, preview_jpeg
 from lightwell.backend.telemetry import (
     CalibrationResult,
     CameraSample,
@@ -55,6 +55,7 @@ from lightwell.controllers.base import ControlConfig, Controller
 from lightwell.controllers.exposure import ExposureLimits
 from lightwell.controllers.motion_blur import Motion
 from lightwell.controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.vignette_binned import Binned
 from lightwell.hardware.base import Camera, HardwareError, Light
 
 Sink = Callable[[Telemetry], None]
@@ -361,7 +362,7 @@ class ControlLoop:
             self.controller.set_config(self._config(self.state))
             self.event("info", "flicker-detected", f"lamp flicker from {hz} Hz mains detected: "
                        f"exposure times snap to multiples of {1e3 / (2 * hz):g} ms", mains_hz=hz)
-        raws = {c: r for c, (_, r) in observed.items()}
+        binned = {c: b for c, (_, b) in observed.items()}
         self.missed_cycles += missed
         if self.motion is not None:  # caps for the frames the settings below will expose
             self._update_motion_cap()
@@ -388,7 +389,7 @@ class ControlLoop:
 
         record = CycleRecord(now_s, observations, decision, duty_in_force,
                              light_status.power_w if light_status else None, 0.0)
-        self._publish(now_s, frames, observations, raws, decision, light_status, record)
+        self._publish(now_s, frames, observations, binned, decision, light_status, record)
         record.overhead_ms = (time.perf_counter() - started) * 1e3
         if frames:  # how old the cycle's oldest frame is at its end, against the frame period
             lag_s = self.clock.now_s() - min(f.timestamp_s for f in frames.values())
@@ -414,7 +415,7 @@ class ControlLoop:
         return {cam_id: not seeks or abs(s.brightness - target) <= 0.1 * target
                 for cam_id, s in record.samples.items()}
 
-    def _publish(self, now_s, frames, observations, raws, decision, light_status, record) -> None:
+    def _publish(self, now_s, frames, observations, binned, decision, light_status, record) -> None:
         diag = decision.diagnostics if decision else {}
         weights = (diag.get("light") or {}).get("masters", {}) if isinstance(diag, dict) else {}
         for cam_id, obs in observations.items():
@@ -432,7 +433,7 @@ class ControlLoop:
             self.sink(sample)
             if standard and self._thumb_due.ready(cam_id, now_s):  # one is due at full rate
                 if self.thumb_limiter.ready(cam_id, now_s, self.shedder.rate_factor):
-                    self._thumbnail(now_s, cam_id, frame, obs, raws[cam_id], brightness, level)
+                    self._thumbnail(now_s, cam_id, frame, obs, binned[cam_id], brightness, level)
                 else:
                     self.shedder.shed += 1
         for cam_id, up in self.online.items():
@@ -449,11 +450,11 @@ class ControlLoop:
             else:
                 self.shedder.shed += 1
 
-    def _thumbnail(self, now_s: float, cam_id: str, frame: Any, obs: Observation, raw: Any,
-                   brightness: float, level: int | None) -> None:
-        jpeg = (mono_thumbnail_jpeg(obs.image) if frame.pixel_format.startswith("Mono")
-                else bayer_thumbnail_jpeg(raw, self.thumbnail_max_side,
-                                          bit_depth=frame.bit_depth))
+    def _thumbnail(self, now_s: float, cam_id: str, frame: Any, obs: Observation,
+                   binned: Binned, brightness: float, level: int | None) -> None:
+        """The corrected luma (mono) or the corrected binned colour channels, as a JPEG."""
+        preview = obs.image if binned.even is None else binned.bgr8()
+        jpeg = preview_jpeg(preview, self.thumbnail_max_side)
         self.sink(Thumbnail(now_s, camera_id=cam_id, jpeg=jpeg,
                             exposure_us=frame.exposure_us, gain_db=frame.gain_db,
                             brightness=brightness, bracket_level=level))

@@ -1,4 +1,5 @@
-"""From a raw frame to what a controller sees: vignette-corrected luma and the frame's settings."""
+"""From a raw frame to what a controller sees: binned, vignette-corrected luma and the frame's
+settings."""
 
 from __future__ import annotations
 
@@ -6,13 +7,14 @@ import os
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 
-import cv2
 import numpy as np
 
-from lightwell.controllers.metrics import luma_from_bayer, to_8bit
 from lightwell.controllers.types import Observation
-from lightwell.controllers.vignette import VignetteCorrector, VignetteModel
+from lightwell.controllers.vignette import VignetteCorrector, VignetteModel, gain_map
+from lightwell.controllers.vignette_binned import Binned, BinnedVignette
 from lightwell.hardware.base import Frame
+
+_BinKey = tuple[str, tuple[int, int], str, bool]  # (model, frame shape, vignette mode, mono)
 
 
 class Observer:
@@ -26,6 +28,8 @@ class Observer:
         self._correctors: dict[tuple[str, tuple[int, ...], str], VignetteCorrector] = {}
         self._default = VignetteModel.default()
         self._buffers: dict[str, np.ndarray] = {}
+        self._binned_maps: dict[_BinKey, BinnedVignette] = {}
+        self._binners: dict[tuple[str, _BinKey], BinnedVignette] = {}
         self._pool = ThreadPoolExecutor(max(1, min(4, os.cpu_count() or 1)),
                                         thread_name_prefix="observe")
 
@@ -37,11 +41,9 @@ class Observer:
     def set_model(self, camera_id: str, model: VignetteModel) -> None:
         self.models[camera_id] = (model, model.to_json())  # serialised once, as the cache key
 
-    def corrected(self, frame: Frame) -> np.ndarray:
-        """The raw Bayer image with the vignette filter applied (seed 000, Eq. 4)."""
-        return self.corrected_raw(frame.camera_id, frame.raw)
-
     def corrected_raw(self, camera_id: str, raw: np.ndarray) -> np.ndarray:
+        """The full-size raw image with the vignette filter applied per pixel (seed 000, Eq. 4):
+        the evaluation's references, which must not share the loop's binned shortcut."""
         if not self.enabled:
             return raw
         model, model_key = self.models.get(camera_id) or (self._default, "default")
@@ -60,25 +62,38 @@ class Observer:
             out = self._buffers[camera_id] = np.empty(raw.shape, raw.dtype)
         return corrector.apply(raw, out=out)
 
-    def observe(self, frame: Frame, duty: float | None) -> tuple[Observation, np.ndarray]:
-        """(observation, corrected raw) for one frame."""
-        raw = self.corrected(frame)
-        if frame.pixel_format.startswith("Mono"):
-            luma = to_8bit(raw, frame.bit_depth)
-            if max(luma.shape) > self.luma_max_side:
-                scale = self.luma_max_side / max(luma.shape)
-                size = (max(1, round(luma.shape[1] * scale)), max(1, round(luma.shape[0] * scale)))
-                luma = cv2.resize(luma, size, interpolation=cv2.INTER_AREA)
-        else:
-            luma = luma_from_bayer(raw, self.luma_max_side, frame.bit_depth)
-        obs = Observation(frame.camera_id, luma, frame.settings, frame.timestamp_s,
+    def binner(self, camera_id: str, shape: tuple[int, int], mono: bool) -> BinnedVignette:
+        """This camera's bin-then-correct path for frames of ``shape`` (cached: cameras with the
+        same model, shape and mode share one binned gain map)."""
+        model, model_key = self.models.get(camera_id) or (self._default, "default")
+        key = (model_key if self.enabled else "off", shape, self.mode, mono)
+        binner = self._binners.get((camera_id, key))
+        if binner is None:
+            template = self._binned_maps.get(key)
+            if template is None:
+                gains = (gain_map(model, shape, self.mode)  # type: ignore[arg-type]
+                         if self.enabled else None)
+                template = BinnedVignette(shape, gains, self.luma_max_side, mono)
+                self._binned_maps[key] = template
+            binner = self._binners[(camera_id, key)] = template.for_another_camera()
+        return binner
+
+    def observe(self, frame: Frame, duty: float | None) -> tuple[Observation, Binned]:
+        """(observation, the binned corrected frame) for one frame: the mosaic is binned to at
+        most ``luma_max_side`` px first and the vignette filter (seed 000, Eq. 4) applied to
+        the binned channels (:mod:`lightwell.controllers.vignette_binned`)."""
+        raw = frame.raw
+        binner = self.binner(frame.camera_id, (raw.shape[0], raw.shape[1]),
+                             frame.pixel_format.startswith("Mono"))
+        binned = binner.apply(raw, frame.bit_depth)
+        obs = Observation(frame.camera_id, binned.luma8(), frame.settings, frame.timestamp_s,
                           frame.sequence, duty)
-        return obs, raw
+        return obs, binned
 
     def observe_many(self, frames: Mapping[str, Frame], duty: float | None
-                     ) -> dict[str, tuple[Observation, np.ndarray]]:
+                     ) -> dict[str, tuple[Observation, Binned]]:
         """:meth:`observe` for every frame, the cameras in parallel on the observer's threads
-        (OpenCV releases the GIL), so correction and binning of four cameras take the time of
+        (OpenCV releases the GIL), so binning and correction of four cameras take the time of
         two on a 2-core machine."""
         if len(frames) <= 1:
             return {c: self.observe(f, duty) for c, f in frames.items()}

@@ -25,8 +25,14 @@ def bayer_thumbnail_jpeg(raw: np.ndarray, max_side: int = 320, quality: int = 80
     return buf.tobytes()
 
 
-def mono_thumbnail_jpeg(luma: np.ndarray, quality: int = 80) -> bytes:
-    ok, buf = cv2.imencode(".jpg", luma, [cv2.IMWRITE_JPEG_QUALITY, quality])
+def preview_jpeg(image: np.ndarray, max_side: int = 320, quality: int = 80) -> bytes:
+    """A JPEG of an 8-bit grey or BGR preview, shrunk (area average) to at most ``max_side``."""
+    height, width = image.shape[:2]
+    if max(height, width) > max_side:
+        scale = max_side / max(height, width)
+        size = (max(1, round(width * scale)), max(1, round(height * scale)))
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
         raise RuntimeError("JPEG encoding failed")
     return buf.tobytes()
