@@ -115,6 +115,9 @@ class SimCamera(Camera):
         # 65536 entries: values the ADC would clip (> 4095) map to the LUT's last entry
         self._lut16 = np.full(65536, lut[-1], lut.dtype)
         self._lut16[: lut.size] = lut
+        self._lut_row = np.ascontiguousarray(lut.reshape(1, -1))
+        self._lut_x: np.ndarray | None = None
+        self._lut_y: np.ndarray | None = None
         channels = bayer_channels(geo.height, geo.width)
         self.vignetting = vignetting_map(geo, config.vignetting)
         self.site_gain = (self.vignetting * per_site(config.sensor.channel_gains_rgb, channels)
@@ -218,10 +221,20 @@ class SimCamera(Camera):
         return self._output(self.render_dn(index, settings, clip=False, light=light))
 
     def _output(self, q: np.ndarray) -> np.ndarray:
-        """12-bit values (unclipped, up to 65535) through the response: a new array (indexing
-        gathers a third faster than ``np.take(..., out=)``, whose bounds checks cost more than
-        the allocation they save)."""
-        return self._lut16[q]
+        """12-bit values (unclipped, up to 65535) through the response: a new array.
+
+        The lookup is ``cv2.remap`` of the LUT as a one-row image at the values, clamped to its
+        last entry (what the ADC clips to), nearest neighbour: 2.5–3 ms for 1604×1100 against
+        4.4 ms for numpy's gather ``lut[q]``, which stays for LUTs wider than remap's 32767
+        coordinate range."""
+        if self._lut_row.shape[1] > 32767:
+            return self._lut16[q]
+        if self._lut_x is None or self._lut_x.shape != q.shape:
+            self._lut_x = np.empty(q.shape, np.float32)
+            self._lut_y = np.zeros(q.shape, np.float32)
+        np.copyto(self._lut_x, q)
+        cv2.min(self._lut_x, float(self._lut_row.shape[1] - 1), dst=self._lut_x)
+        return cv2.remap(self._lut_row, self._lut_x, self._lut_y, cv2.INTER_NEAREST)
 
     def noiseless_raw(self, index: int, settings: CameraSettings) -> np.ndarray:
         """Frame ``index`` exposed with ``settings``, through the whole chain (response, black
