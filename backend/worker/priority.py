@@ -6,13 +6,13 @@ is the one process with real deadlines (a frame every 33 ms, the Talon's enable 
 made by libraries (uvicorn, the dashboard's viser server, the relay's httpx), and a niced API
 process would pass its nice value on to every worker it spawns after a crash, which an
 unprivileged process could then never lower again. Nice values rather than a real-time policy
-(``SCHED_FIFO``): a nice -10 process still yields to the rest of the machine when it has nothing
+(``SCHED_FIFO``): a nice -20 process still yields to the rest of the machine when it has nothing
 to do and cannot lock the API or SSH out if the loop spins, and it needs no rtprio limit.
 
 Linux schedules in two levels where autogroup is on (``kernel.sched_autogroup_enabled = 1``,
 the default wherever the service has no cpu cgroup of its own): nice values compete only inside
 a session's autogroup, and the autogroups (one per session) compete by their own nice value.
-A worker niced to -10 inside the session it shares with the API would still get only an equal
+A worker niced to -20 inside the session it shares with the API would still get only an equal
 share against a busy process started from another terminal. So the worker
 
 1. starts a session of its own (``setsid``: its own autogroup; no privilege needed, and already
@@ -32,9 +32,12 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-WORKER_NICE = -10
-"""Weight 9548 against 1024 for nice 0 (the kernel's sched_prio_to_weight): about nine tenths of
-a core contended by one busy process, while the loop needs well under one."""
+WORKER_NICE = -20
+"""Weight 88761 against 1024 for nice 0 (the kernel's sched_prio_to_weight): 99 % of a core
+contended by one busy process, while the loop needs well under one. -10 (weight 9548, nine
+tenths) left the loop 1.8 % of its frames short in ``load-cpu-hog``; -20 0.9–1.0 %: the loop
+wakes several times a cycle (grabs, observations), and a lighter task waits longer for the
+core at each wake."""
 
 AUTOGROUP = Path("/proc/self/autogroup")
 
