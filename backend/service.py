@@ -12,7 +12,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 from lightwell.backend import storage
 from lightwell.backend.control_state import ControlState, updated_state
@@ -32,6 +32,12 @@ from lightwell.backend.telemetry import (
     LightSample,
     LoopStatus,
     Telemetry,
+)
+from lightwell.backend.worker.commands import (
+    Calibrate,
+    CalibrationKind,
+    SetMotion,
+    UseVignetteModel,
 )
 from lightwell.backend.worker.supervisor import Supervisor
 from lightwell.controllers.motion_blur import Motion
@@ -119,8 +125,7 @@ class Service:
         for cam in rig.camera_ids:
             active = storage.active_calibration(self.engine, cam, "vignette")
             if active is not None and self._calibration_ok(active):
-                self.supervisor.send("vignette-model", {"camera_id": cam, "data": active.data},
-                                     sticky_key=f"vignette:{cam}")
+                self._use_calibration(active)
         self.storage_watch = StorageWatch(
             sqlite_path(settings.url()), lambda: self.writer.stats().written,
             self._loop_progress, lambda level, kind, text: self._record_event(level, kind, text))
@@ -151,7 +156,7 @@ class Service:
         stored, not replayed to a restarted worker: a motion is only current while it is
         renewed, the loop falls back to optical flow when it is not)."""
         self.motion_given = motion
-        self.supervisor.send("motion", motion.model_dump(mode="json"))
+        self.supervisor.send(SetMotion(motion))
 
     def motion_report(self) -> MotionReport:
         """The worker's latest motion report (given vs estimated image speeds, the caps in
@@ -202,7 +207,7 @@ class Service:
             raise ValueError(f"camera_id: unknown camera {camera_id!r}")
         if kind not in storage.models.CALIBRATION_KINDS:
             raise ValueError(f"kind: must be one of {storage.models.CALIBRATION_KINDS}")
-        self.supervisor.send("calibrate", {"camera_id": camera_id, "kind": kind})
+        self.supervisor.send(Calibrate(camera_id, cast(CalibrationKind, kind)))
 
     def activate_calibration(self, calibration_id: int) -> storage.Calibration:
         """Make a stored calibration active; ValueError ("data: ...") if it does not parse."""
@@ -232,42 +237,14 @@ class Service:
         return True
 
     def _use_calibration(self, cal: storage.Calibration) -> None:
-        if cal.kind == "vignette":
-            self.supervisor.send("vignette-model", {"camera_id": cal.camera_id, "data": cal.data},
+        if cal.kind == "vignette":  # parses: _calibration_ok was asked first
+            from lightwell.controllers.vignette import VignetteModel
+
+            model = VignetteModel.from_json(cal.data)
+            self.supervisor.send(UseVignetteModel(cal.camera_id, model),
                                  sticky_key=f"vignette:{cal.camera_id}")
         elif cal.kind == "response":  # bracketing's, whichever mode runs now
             self.set_state({"params": {"response": cal.data}}, params_for="bracketing")
-
-    # -- simulator fault injection (tests, demonstrations) -----------------------------------
-    def inject_sim_fault(self, camera_id: str, fault: str | None) -> None:
-        """Make a simulated camera fail: "disconnected", "timeout", or None (back to normal).
-        ValueError for an unknown or non-simulated camera or an unknown fault."""
-        from lightwell.backend.worker.process import SIM_CAMERA_FAULTS
-
-        entry = next((c for c in self.rig.cameras if c.id == camera_id), None)
-        if entry is None:
-            raise ValueError(f"camera_id: unknown camera {camera_id!r}")
-        if entry.backend != "sim":
-            raise ValueError(f"camera_id: {camera_id!r} is a {entry.backend!r} camera, "
-                             "faults can only be injected into simulated cameras")
-        if fault not in SIM_CAMERA_FAULTS:
-            raise ValueError(f"fault: must be one of {SIM_CAMERA_FAULTS}, got {fault!r}")
-        self.supervisor.send("sim-fault", {"camera_id": camera_id, "fault": fault})
-
-    def inject_sim_light_fault(self, fault: str | None) -> None:
-        """Make the simulated Talon SRX fail: "silence" (no status frames: CAN silence), a
-        Talon fault such as "overtemp", or None (status again, faults cleared)."""
-        from lightwell.backend.worker.process import SIM_LIGHT_FAULTS
-        from lightwell.hardware.sim.talon import FAULTS
-
-        light = self.rig.light
-        if light is None or light.backend != "talon-srx" or self.rig.sim is None:
-            raise ValueError("fault: only a talon-srx light next to a simulated rig (a "
-                             "simulated Talon SRX) takes injected faults")
-        if fault not in SIM_LIGHT_FAULTS and fault not in FAULTS:
-            raise ValueError(f"fault: must be one of {[*SIM_LIGHT_FAULTS, *sorted(FAULTS)]}, "
-                             f"got {fault!r}")
-        self.supervisor.send("sim-light-fault", {"fault": fault})
 
     # -- telemetry to storage ----------------------------------------------------------------
     def _store(self, batch: list[Telemetry]) -> None:

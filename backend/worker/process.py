@@ -1,7 +1,8 @@
 """The worker process: owns the hardware and runs the control loop in real time.
 
 Started by the supervisor with multiprocessing's ``spawn`` context. Commands arrive on a queue
-(control state changes, the robot's motion, stop); telemetry leaves through :class:`Outbox`;
+(:mod:`lightwell.backend.worker.commands`: control state changes, the robot's motion,
+calibrations, stop); telemetry leaves through :class:`Outbox`;
 ``heartbeat`` (a shared double) holds the monotonic time of the last finished cycle. On start
 the light goes to the rig's safe duty and the controller starts from the settings it is handed
 (the last ones known to the supervisor), so a restart after a crash resumes where the loop was.
@@ -9,8 +10,7 @@ the light goes to the rig's safe duty and the controller starts from the setting
 A bad command (a corrupt calibration, an unknown camera) is reported as a ``command-rejected``
 event and ignored: it must not crash the worker, or a sticky command would crash every restart.
 When the API process dies (its pid is no longer our parent) the worker stops by itself — light to
-its safe state, cameras closed — instead of driving the hardware unsupervised. ``sim-fault`` and
-``sim-light-fault`` inject faults into simulated hardware (tests, demonstrations).
+its safe state, cameras closed — instead of driving the hardware unsupervised.
 
 The worker first raises its CPU priority above the API's and starts a session of its own
 (:mod:`lightwell.backend.worker.priority`; a ``worker-priority`` event says what is in force), so
@@ -28,62 +28,73 @@ import signal
 import time
 from typing import Any
 
-from lightwell.backend.control_state import ControlState, start_state
+from lightwell.backend.control_state import start_state
 from lightwell.backend.loop.engine import ControlLoop
 from lightwell.backend.loop.motion_rig import motion_watch_for
-from lightwell.backend.rig import RigConfig, open_rig
+from lightwell.backend.rig import RigConfig, RigHardware, open_rig
 from lightwell.backend.telemetry import Event
 from lightwell.backend.worker.channel import Outbox
+from lightwell.backend.worker.commands import (
+    Calibrate,
+    SetMotion,
+    SetState,
+    SimCameraFault,
+    SimLightFault,
+    Stop,
+    UseVignetteModel,
+    WorkerCommand,
+)
 from lightwell.backend.worker.priority import Priority, raise_priority
-from lightwell.controllers.motion_blur import Motion
 from lightwell.controllers.types import CameraSettings
-from lightwell.controllers.vignette import VignetteModel
 from lightwell.hardware.sim.camera import SimCamera
 
-SIM_CAMERA_FAULTS = (None, "disconnected", "timeout")
-SIM_LIGHT_FAULTS = (None, "silence")  # and hardware.sim.talon.FAULTS (e.g. "overtemp")
 
-
-def _handle(kind: str, payload: str, loop: ControlLoop, hardware: Any, outbox: Outbox) -> None:
-    """One command other than "stop". A bad command is reported as an event, never fatal."""
-    request = json.loads(payload) if kind != "state" else None
+def handle(command: WorkerCommand, loop: ControlLoop, hardware: RigHardware, outbox: Outbox,
+           ) -> None:
+    """One command other than :class:`Stop`. A command this worker cannot carry out is
+    reported as a ``command-rejected`` event, never fatal."""
     try:
-        if kind == "state":
-            loop.apply_state(ControlState.model_validate_json(payload))
-        elif kind == "motion":  # the robot's motion, from mission software (PUT /motion)
-            loop.set_motion(Motion.model_validate(request))
-        elif kind == "calibrate":
-            outbox.put(loop.calibrate(request["camera_id"], request["kind"]))
-        elif kind == "vignette-model":
-            loop.observer.set_model(request["camera_id"],
-                                    VignetteModel.from_json(request["data"]))
-        elif kind == "sim-fault":
-            cam = hardware.cameras.get(request["camera_id"])
-            if not isinstance(cam, SimCamera):
-                raise ValueError(f"camera_id: {request['camera_id']!r} is not a simulated camera")
-            cam.inject_fault(request["fault"])
-            loop.event("warning" if request["fault"] else "info", "sim-fault",
-                       f"simulated fault {request['fault']!r} on {request['camera_id']}",
-                       camera_id=request["camera_id"], fault=request["fault"])
-        elif kind == "sim-light-fault":
-            talon = hardware.sim_talon
-            if talon is None:
-                raise ValueError("fault: this rig has no simulated Talon SRX")
-            fault = request["fault"]
-            if fault is None:
-                talon.silence(False)
-                talon.clear_faults()
-            elif fault == "silence":
-                talon.silence(True)
-            else:
-                talon.inject_fault(fault)
-            loop.event("warning" if fault else "info", "sim-fault",
-                       f"simulated light fault {fault!r}", fault=fault)
-        else:
-            raise ValueError(f"unknown worker command {kind!r}")
+        match command:
+            case SetState(state=state):
+                loop.apply_state(state)
+            case SetMotion(motion=motion):  # the robot's motion, from mission software
+                loop.set_motion(motion)
+            case Calibrate(camera_id=camera_id, calibration=kind):
+                outbox.put(loop.calibrate(camera_id, kind))
+            case UseVignetteModel(camera_id=camera_id, model=model):
+                if camera_id not in hardware.cameras:
+                    raise ValueError(f"camera_id: unknown camera {camera_id!r}")
+                loop.observer.set_model(camera_id, model)
+            case SimCameraFault(camera_id=camera_id, fault=fault):
+                cam = hardware.cameras.get(camera_id)
+                if not isinstance(cam, SimCamera):
+                    raise ValueError(f"camera_id: {camera_id!r} is not a simulated camera")
+                cam.inject_fault(fault)
+                loop.event("warning" if fault else "info", "sim-fault",
+                           f"simulated fault {fault!r} on {camera_id}",
+                           camera_id=camera_id, fault=fault)
+            case SimLightFault(fault=fault):
+                _sim_light_fault(hardware, fault)
+                loop.event("warning" if fault else "info", "sim-fault",
+                           f"simulated light fault {fault!r}", fault=fault)
+            case _:
+                raise ValueError(f"unknown worker command {command!r}")
     except (ValueError, KeyError, TypeError) as exc:  # pydantic's ValidationError included
-        loop.event("error", "command-rejected", f"{kind}: {type(exc).__name__}: {exc}"[:500],
-                   command=kind)
+        loop.event("error", "command-rejected",
+                   f"{command.kind}: {type(exc).__name__}: {exc}"[:500], command=command.kind)
+
+
+def _sim_light_fault(hardware: RigHardware, fault: str | None) -> None:
+    talon = hardware.sim_talon
+    if talon is None:
+        raise ValueError("fault: this rig has no simulated Talon SRX")
+    if fault is None:
+        talon.silence(False)
+        talon.clear_faults()
+    elif fault == "silence":
+        talon.silence(True)
+    else:
+        talon.inject_fault(fault)
 
 
 def worker_main(
@@ -138,13 +149,13 @@ def worker_main(
         while not stopping["now"]:
             while True:
                 try:
-                    kind, payload = command_q.get_nowait()
+                    command = command_q.get_nowait()
                 except queue.Empty:
                     break
-                if kind == "stop":
+                if isinstance(command, Stop):
                     stopping["now"] = True
                 else:
-                    _handle(kind, payload, loop, hardware, outbox)
+                    handle(command, loop, hardware, outbox)
             if os.getppid() != parent_pid:  # the API process died (SIGKILL, OOM): stand down
                 loop.event("error", "worker-orphaned", "the API process is gone: light to its "
                            "safe state, cameras closed, worker exits")

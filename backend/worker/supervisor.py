@@ -26,6 +26,7 @@ from lightwell.backend.control_state import ControlState
 from lightwell.backend.rig import RigConfig
 from lightwell.backend.telemetry import CameraSample, Event, Telemetry
 from lightwell.backend.worker.channel import WorkerTelemetry
+from lightwell.backend.worker.commands import SetState, Stop, WorkerCommand
 from lightwell.backend.worker.entry import worker_entry
 
 log = logging.getLogger(__name__)
@@ -66,7 +67,7 @@ class Supervisor:
         self._stop = threading.Event()  # no more restarts; the reader ends at the last EOF
         self._reader_stop = threading.Event()  # the reader ends now
         self._threads: list[threading.Thread] = []
-        self._sticky: dict[str, tuple[str, str]] = {}  # replayed to every new worker
+        self._sticky: dict[str, WorkerCommand] = {}  # replayed to every new worker
         self._fast_failures = 0
         self._retry_at = 0.0
 
@@ -103,7 +104,7 @@ class Supervisor:
         with self._lock:
             proc = self.process
             if proc is not None and proc.is_alive():
-                self._commands.put(("stop", ""))
+                self._commands.put(Stop())
                 proc.join(timeout_s)
                 if proc.is_alive():
                     proc.terminate()
@@ -132,12 +133,13 @@ class Supervisor:
         self.state = state
         with self._lock:
             if self._commands is not None:
-                self._commands.put(("state", state.model_dump_json()))
+                self._commands.put(SetState(state))
 
-    def send(self, kind: str, payload: dict[str, Any], sticky_key: str | None = None) -> None:
-        """A command for the worker ("calibrate", "vignette-model"); a ``sticky_key`` command
-        is also replayed to every worker started later (the latest per key)."""
-        command = (kind, json.dumps(payload))
+    def send(self, command: WorkerCommand, sticky_key: str | None = None) -> None:
+        """A command for the worker (:mod:`lightwell.backend.worker.commands`); a
+        ``sticky_key`` command is also replayed to every worker started later (the latest per
+        key). Control states go through :meth:`send_state`, which also keeps the latest for
+        the next worker's start."""
         with self._lock:
             if sticky_key is not None:
                 self._sticky[sticky_key] = command

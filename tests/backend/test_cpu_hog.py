@@ -11,6 +11,7 @@ import pytest
 from lightwell.backend.bench.loadgen import cpu_hogs
 from lightwell.backend.telemetry import Event, LoopStatus
 from tests.backend.service_fixture import small_rig, start_service, wait_for
+from tests.backend.sim_faults import inject_light_fault
 
 HOG_CYCLES = 450  # 15 s of the loop at 30 Hz with the hogs running
 
@@ -47,12 +48,12 @@ def test_no_light_fault_under_a_cpu_hog_and_a_silence_is_one_within_0_3_s(hogged
     faults = _events(seen, "light-fault")
     assert not faults, [f.message for f in faults]
 
-    service.inject_sim_light_fault("silence")
+    inject_light_fault(service, "silence")
     wait_for(lambda: _events(seen, "light-fault"), timeout_s=10, what="the light fault")
     silenced = next(e for e in _events(seen, "sim-fault") if e.data.get("fault") == "silence")
     fault = _events(seen, "light-fault")[0]
     assert "no status" in fault.message
     assert 0.0 < fault.t_s - silenced.t_s <= 0.3, (fault.t_s - silenced.t_s, fault.message)
 
-    service.inject_sim_light_fault(None)
+    inject_light_fault(service, None)
     wait_for(lambda: _events(seen, "light-fault-cleared"), timeout_s=10, what="the fault to clear")

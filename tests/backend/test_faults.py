@@ -23,7 +23,10 @@ from lightwell.backend.rig import load_rig
 from lightwell.backend.service import Service
 from lightwell.backend.settings import Settings
 from lightwell.backend.telemetry import CameraSample, Event, LightSample
+from lightwell.backend.worker.commands import SimCameraFault, UseVignetteModel
+from lightwell.controllers.vignette import VignetteModel
 from tests.backend.service_fixture import start_service, wait_for
+from tests.backend.sim_faults import inject_camera_fault, inject_light_fault
 
 LOCAL = "http://127.0.0.1"  # a Host the service answers to (TestClient's is 'testserver')
 
@@ -67,7 +70,7 @@ def test_camera_fault_others_keep_running_and_it_returns(client, fault):
     service, seen = client.service, client.seen
     restarts = service.supervisor.restarts
     mark = len(seen)
-    service.inject_sim_fault("cam1", fault)
+    inject_camera_fault(service, "cam1", fault)
     off = event(seen, mark, "camera-offline")
     assert off.data["camera_id"] == "cam1" and off.level == "error"
     assert ("no frame" in off.message) if fault == "timeout" else ("disconnected" in off.message)
@@ -86,7 +89,7 @@ def test_camera_fault_others_keep_running_and_it_returns(client, fault):
     assert samples(seen, mark, "cam1", off.t_s + 0.01, 1e12) == []
     assert service.supervisor.restarts == restarts  # a slow camera is no dead worker
     mark2 = len(seen)
-    service.inject_sim_fault("cam1", None)
+    inject_camera_fault(service, "cam1", None)
     back = event(seen, mark2, "camera-online")
     assert back.data["camera_id"] == "cam1"
     wait_for(lambda: samples(seen, mark2, "cam1", back.t_s, 1e12), what="cam1 samples again")
@@ -110,7 +113,7 @@ def test_light_fault_puts_the_light_in_its_safe_state_until_it_clears(client, fa
     wait_for(lambda: any(m.duty > 0.05 for m in new(seen, len(seen) - 200, LightSample)),
              what="the light on before the fault")
     mark = len(seen)
-    service.inject_sim_light_fault(fault)
+    inject_light_fault(service, fault)
     ev = event(seen, mark, "light-fault")
     expected = "no status" if fault == "silence" else "overtemp"
     assert ev.level == "error" and expected in ev.message
@@ -128,7 +131,7 @@ def test_light_fault_puts_the_light_in_its_safe_state_until_it_clears(client, fa
     for cam in ("cam0", "cam1"):
         assert len(samples(seen, mark, cam, ev.t_s, ev.t_s + 1.0)) >= 0.8 * FPS
     mark2 = len(seen)
-    service.inject_sim_light_fault(None)
+    inject_light_fault(service, None)
     cleared = event(seen, mark2, "light-fault-cleared")
     wait_for(lambda: client.get("/api/v1/status").json()["light_fault"] is None,
              what="the status to clear")
@@ -182,12 +185,16 @@ def test_locked_database_is_reported_the_loop_goes_on_and_nothing_is_lost(client
     assert errors and "locked" in errors[-1]["message"]
 
 
-def test_a_corrupt_calibration_command_is_rejected_without_a_crash(client):
+def test_a_command_the_worker_cannot_carry_out_is_rejected_without_a_crash(client):
     service, seen = client.service, client.seen
     restarts, mark = service.supervisor.restarts, len(seen)
-    service.supervisor.send("vignette-model", {"camera_id": "cam0", "data": "{corrupt"})
+    with pytest.raises(ValueError):  # a corrupt model is not even a command
+        VignetteModel.from_json("{corrupt")
+    # a valid model for a camera this worker does not have: past the service, as a bug could
+    service.supervisor.send(UseVignetteModel("cam9", VignetteModel.default()))
     ev = event(seen, mark, "command-rejected")
-    assert "vignette-model" in ev.message
+    assert ev.message.startswith("vignette-model: ValueError: camera_id") and ev.data == {
+        "command": "vignette-model"}
     cycle = client.get("/api/v1/status").json()["cycle"]
     wait_for(lambda: client.get("/api/v1/status").json()["cycle"] > cycle + 10,
              what="the loop to go on")
@@ -202,18 +209,20 @@ def test_a_corrupt_calibration_command_is_rejected_without_a_crash(client):
 
 def test_sim_faults_are_refused_for_real_hardware_and_unknown_names(client, tmp_path):
     with pytest.raises(ValueError, match="camera_id"):
-        client.service.inject_sim_fault("cam9", "timeout")
+        inject_camera_fault(client.service, "cam9", "timeout")
     with pytest.raises(ValueError, match="fault"):
-        client.service.inject_sim_fault("cam0", "melted")
+        inject_camera_fault(client.service, "cam0", "melted")
+    with pytest.raises(ValueError, match="fault"):  # the command itself refuses it too
+        SimCameraFault("cam0", "melted")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="fault"):
-        client.service.inject_sim_light_fault("melted")
+        inject_light_fault(client.service, "melted")
     field = Service(Settings(data_dir=tmp_path), load_rig(RIGS / "field-seed000.toml"),
                     start_worker=False)  # aravis cameras and a talon on can0: nothing opened
     try:
         with pytest.raises(ValueError, match="simulated"):
-            field.inject_sim_fault("left", "timeout")
+            inject_camera_fault(field, "left", "timeout")
         with pytest.raises(ValueError, match="simulated"):
-            field.inject_sim_light_fault("silence")
+            inject_light_fault(field, "silence")
     finally:
         field.close()
 
