@@ -18,6 +18,7 @@ from lightwell.backend import storage
 from lightwell.backend.control_state import ControlState, updated_state
 from lightwell.backend.hub import TelemetryHub
 from lightwell.backend.loop.motion_watch import MotionReport
+from lightwell.backend.recorder import Recorder
 from lightwell.backend.rig import RigConfig
 from lightwell.backend.settings import Settings
 from lightwell.backend.state_file import load_state, save_state
@@ -26,10 +27,7 @@ from lightwell.backend.storage.retention import Pruner, RetentionPolicy
 from lightwell.backend.storage.watch import StorageWatch
 from lightwell.backend.telemetry import (
     CalibrationResult,
-    CameraSample,
-    Diagnostics,
     Event,
-    LightSample,
     LoopStatus,
     Telemetry,
 )
@@ -102,12 +100,12 @@ class Service:
         self.state = restored or rig.control
         self._lock = threading.Lock()
         self._control_listeners: list[ControlListener] = []
-        self.run_id: int | None = None
         self.started_s = time.time()
         self._closers: list[Callable[[], None]] = []
-        self._last_diagnostic_t_s = -float("inf")
         self._closed = False
-        self.hub.subscribe(self._store)
+        self.recorder = Recorder(self.engine, self.writer)
+        self.hub.subscribe(self.recorder.record)
+        self.hub.subscribe(self._follow_worker)
         if restored is not None:
             self._record_event("info", "control-restored",
                                f"control state of the last session restored: mode "
@@ -183,22 +181,21 @@ class Service:
         return unsubscribe
 
     # -- runs --------------------------------------------------------------------------------
+    @property
+    def run_id(self) -> int | None:
+        """The running run's id (None: none is running)."""
+        return self.recorder.run_id
+
     def start_run(self, name: str) -> storage.Run:
-        run = storage.start_run(self.engine, name, self.state.mode, self.state.target_brightness,
-                                rig_config=self.rig.model_dump(mode="json"),
-                                controller_config=self.state.model_dump(mode="json"))
-        self.writer.flush()
-        self.run_id = run.id
+        run = self.recorder.start_run(name, self.state.mode, self.state.target_brightness,
+                                      rig_config=self.rig.model_dump(mode="json"),
+                                      controller_config=self.state.model_dump(mode="json"))
         self._record_event("info", "run-start", f"run {run.id} '{name}' started")
         return run
 
     def stop_run(self, status: str = "completed") -> storage.Run:
-        if self.run_id is None:
-            raise storage.RunConflictError("no run is running")
-        self.writer.flush()
-        run = storage.stop_run(self.engine, self.run_id, status)
+        run = self.recorder.stop_run(status)
         self._record_event("info", "run-stop", f"run {run.id} {status}")
-        self.run_id = None
         return run
 
     # -- calibration -------------------------------------------------------------------------
@@ -246,41 +243,18 @@ class Service:
         elif cal.kind == "response":  # bracketing's, whichever mode runs now
             self.set_state({"params": {"response": cal.data}}, params_for="bracketing")
 
-    # -- telemetry to storage ----------------------------------------------------------------
-    def _store(self, batch: list[Telemetry]) -> None:
-        run_id = self.run_id
+    # -- what the worker reports -------------------------------------------------------------
+    def _follow_worker(self, batch: list[Telemetry]) -> None:
+        """The telemetry the service acts on (the recorder stores it): refused commands,
+        the state the worker runs, finished calibrations."""
         for msg in batch:
-            if isinstance(msg, CameraSample):
-                if msg.online:
-                    self.writer.put_row(storage.CameraSample, {
-                        "run_id": run_id, "t_s": msg.t_s, "camera_id": msg.camera_id,
-                        "sequence": msg.sequence, "brightness": msg.brightness,
-                        "exposure_us": msg.exposure_us, "gain_db": msg.gain_db,
-                        "metric": msg.metric, "weight": msg.weight, "standard": msg.standard,
-                        "bracket_level": msg.bracket_level})
-            elif isinstance(msg, LightSample):
-                self.writer.put_row(storage.LightSample, {
-                    "run_id": run_id, "t_s": msg.t_s, "duty": msg.duty, "power_w": msg.power_w,
-                    "current_a": msg.current_a, "bus_voltage_v": msg.bus_voltage_v,
-                    "temperature_c": msg.temperature_c, "fault": msg.fault})
-            elif isinstance(msg, LoopStatus):
+            if isinstance(msg, LoopStatus):
                 if self.control_rejected is not None and msg.control == self.state.model_dump():
                     self.control_rejected = None  # the worker runs the service's state again
-            elif isinstance(msg, Event):
-                if msg.kind == "command-rejected":
-                    self._note_rejection(msg)
-                self.writer.put_row(storage.Event, {
-                    "run_id": run_id, "t_s": msg.t_s, "level": msg.level, "kind": msg.kind,
-                    "message": msg.message, "data": msg.data or None})
-                if msg.level != "info":
-                    log.warning("%s: %s", msg.kind, msg.message)
+            elif isinstance(msg, Event) and msg.kind == "command-rejected":
+                self._note_rejection(msg)
             elif isinstance(msg, CalibrationResult):
                 self._store_calibration(msg)
-            elif isinstance(msg, Diagnostics) and msg.t_s - self._last_diagnostic_t_s >= 1.0:
-                # the controller's state (PID components, GP fit) once a second
-                self._last_diagnostic_t_s = msg.t_s
-                self.writer.put_row(storage.Diagnostic, {
-                    "run_id": run_id, "t_s": msg.t_s, "mode": msg.mode, "data": msg.data})
 
     def _note_rejection(self, msg: Event) -> None:
         """A command the worker refused: counted; a refused state also fails readiness until

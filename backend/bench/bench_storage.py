@@ -17,8 +17,8 @@ import numpy as np
 from lightwell.backend.bench.registry import BenchResult, benchmark, median_ms
 from lightwell.backend.storage import (
     BatchWriter,
-    CameraSample,
-    LightSample,
+    CameraSampleRow,
+    LightSampleRow,
     open_database,
     start_run,
 )
@@ -33,10 +33,10 @@ def _records(run_id: int, frames: int, t0_s: float = 0.0) -> list:
     for i in range(frames):
         t_s = t0_s + i / RATE_HZ
         for c in range(CAMERAS):
-            out.append(CameraSample(run_id=run_id, t_s=t_s, camera_id=f"cam{c}", sequence=i,
+            out.append(CameraSampleRow(run_id=run_id, t_s=t_s, camera_id=f"cam{c}", sequence=i,
                                     brightness=64.0, exposure_us=1500.0, gain_db=3.0,
                                     metric=0.8, weight=0.25, standard=True))
-        out.append(LightSample(run_id=run_id, t_s=t_s, duty=0.4, power_w=12.0, current_a=1.0,
+        out.append(LightSampleRow(run_id=run_id, t_s=t_s, duty=0.4, power_w=12.0, current_a=1.0,
                                bus_voltage_v=12.0, temperature_c=35.0))
     return out
 

@@ -39,10 +39,10 @@ from lightwell.backend.storage.errors import (
 from lightwell.backend.storage.export import events_csv, samples_csv, samples_json, to_csv
 from lightwell.backend.storage.models import (
     Calibration,
-    CameraSample,
-    Diagnostic,
-    Event,
-    LightSample,
+    CameraSampleRow,
+    DiagnosticRow,
+    EventRow,
+    LightSampleRow,
     Run,
 )
 from lightwell.backend.storage.queries import (
@@ -72,13 +72,13 @@ __all__ = [
     "SCHEMA_VERSION",
     "BatchWriter",
     "Calibration",
-    "CameraSample",
+    "CameraSampleRow",
     "DatabaseUnavailable",
-    "Diagnostic",
-    "Event",
+    "DiagnosticRow",
+    "EventRow",
     "IntegrityCheckError",
     "Job",
-    "LightSample",
+    "LightSampleRow",
     "NotFoundError",
     "OpenedDatabase",
     "Run",

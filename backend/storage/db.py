@@ -26,7 +26,7 @@ from sqlmodel import SQLModel
 
 from lightwell.backend.storage import models
 from lightwell.backend.storage.errors import IntegrityCheckError
-from lightwell.backend.storage.models import CameraSample, Event, LightSample, Run
+from lightwell.backend.storage.models import CameraSampleRow, EventRow, LightSampleRow, Run
 
 log = logging.getLogger(__name__)
 
@@ -209,8 +209,8 @@ def init_schema(engine: Engine) -> int:
 
 
 def _tables() -> list[Any]:
-    return [m.__table__ for m in (Run, CameraSample, LightSample, Event, models.Diagnostic,
-                                  models.Calibration)]
+    return [m.__table__ for m in (Run, CameraSampleRow, LightSampleRow, EventRow,
+                                  models.DiagnosticRow, models.Calibration)]
 
 
 # ---------------------------------------------------------------- start-up checks
@@ -244,7 +244,7 @@ def mark_interrupted_runs_aborted(engine: Engine) -> list[int]:
                                .where(Run.status == "running")).all()
         for run_id, started_at in running:
             ends = [started_at]
-            for table in (CameraSample, LightSample, Event):
+            for table in (CameraSampleRow, LightSampleRow, EventRow):
                 last = conn.execute(select(table.ts_utc).where(table.run_id == run_id)
                                     .order_by(table.t_s.desc()).limit(1)).scalar()
                 if last is not None:

@@ -84,7 +84,7 @@ class Run(SQLModel, table=True):
                                               sa_column=Column(JSON, nullable=False))
 
 
-class CameraSample(SQLModel, table=True):
+class CameraSampleRow(SQLModel, table=True):
     """One frame of one camera: the settings that produced it and what the controller saw."""
 
     __tablename__: ClassVar[str] = "camera_sample"
@@ -109,7 +109,7 @@ class CameraSample(SQLModel, table=True):
     bracket_level: str | None = None
 
 
-class LightSample(SQLModel, table=True):
+class LightSampleRow(SQLModel, table=True):
     """One reading of the light: duty applied and the driver's status."""
 
     __tablename__: ClassVar[str] = "light_sample"
@@ -130,7 +130,7 @@ class LightSample(SQLModel, table=True):
     fault: str | None = None
 
 
-class Event(SQLModel, table=True):
+class EventRow(SQLModel, table=True):
     """Something worth a line in the log: a worker restart, a camera going offline, a DB error."""
 
     __tablename__: ClassVar[str] = "event"
@@ -151,7 +151,7 @@ class Event(SQLModel, table=True):
         default=None, sa_column=Column(JSON(none_as_null=True), nullable=True))
 
 
-class Diagnostic(SQLModel, table=True):
+class DiagnosticRow(SQLModel, table=True):
     """A controller's diagnostics at one instant: PID components, weights, the GP fit."""
 
     __tablename__: ClassVar[str] = "diagnostic"
@@ -186,4 +186,4 @@ class Calibration(SQLModel, table=True):
     notes: str = ""
 
 
-SAMPLE_TABLES: dict[str, type[SQLModel]] = {"camera": CameraSample, "light": LightSample}
+SAMPLE_TABLES: dict[str, type[SQLModel]] = {"camera": CameraSampleRow, "light": LightSampleRow}

@@ -17,10 +17,10 @@ from sqlalchemy import Engine, select
 from lightwell.backend.storage import _validate as v
 from lightwell.backend.storage.models import (
     EVENT_LEVELS,
-    CameraSample,
-    Diagnostic,
-    Event,
-    LightSample,
+    CameraSampleRow,
+    DiagnosticRow,
+    EventRow,
+    LightSampleRow,
 )
 
 SAMPLE_KINDS = ("camera", "light")
@@ -76,12 +76,12 @@ def _query(table: Any, columns: tuple[str, ...], where: list[Any], run_id: int |
 def _sample_filter(kind: str, camera_id: str | None) -> tuple[Any, tuple[str, ...], list[Any]]:
     """(table, columns, where) of the ``kind`` samples, filtered by camera when one is given."""
     columns = sample_columns(kind)
-    table = CameraSample if kind == "camera" else LightSample
+    table = CameraSampleRow if kind == "camera" else LightSampleRow
     where = []
     if camera_id is not None:
         if kind != "camera":
             raise ValueError("camera_id: light samples have no camera; drop the filter")
-        where.append(CameraSample.camera_id == v.text_field("camera_id", camera_id))
+        where.append(CameraSampleRow.camera_id == v.text_field("camera_id", camera_id))
     return table, columns, where
 
 
@@ -120,11 +120,11 @@ def events(engine: Engine, run_id: int | None = None, level: str | None = None,
     so that ``limit=N`` gives the latest N."""
     where = []
     if level is not None:
-        where.append(Event.level == v.choice("level", level, EVENT_LEVELS))
+        where.append(EventRow.level == v.choice("level", level, EVENT_LEVELS))
     if kind is not None:
-        where.append(Event.kind == v.text_field("kind", kind, max_len=64))
-    return _select(engine, Event, EVENT_COLUMNS, where, run_id, t_start_s, t_end_s, limit, offset,
-                   order)
+        where.append(EventRow.kind == v.text_field("kind", kind, max_len=64))
+    return _select(engine, EventRow, EVENT_COLUMNS, where, run_id, t_start_s, t_end_s, limit,
+                   offset, order)
 
 
 ORDERS = ("asc", "desc")
@@ -135,5 +135,5 @@ def diagnostics(engine: Engine, run_id: int | None = None, t_start_s: float | No
                 t_end_s: float | None = None, limit: int = 100,
                 offset: int = 0) -> list[dict[str, Any]]:
     """Stored controller diagnostics (PID components, GP fits), ordered by ``t_s``."""
-    return _select(engine, Diagnostic, DIAGNOSTIC_COLUMNS, [], run_id, t_start_s, t_end_s,
+    return _select(engine, DiagnosticRow, DIAGNOSTIC_COLUMNS, [], run_id, t_start_s, t_end_s,
                    limit, offset)

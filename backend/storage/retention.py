@@ -17,11 +17,11 @@ from dataclasses import dataclass
 from sqlalchemy import Engine, delete, select
 from sqlalchemy.exc import SQLAlchemyError
 
-from lightwell.backend.storage.models import CameraSample, Diagnostic, LightSample
+from lightwell.backend.storage.models import CameraSampleRow, DiagnosticRow, LightSampleRow
 
 log = logging.getLogger(__name__)
 
-TABLES = (CameraSample, LightSample, Diagnostic)
+TABLES = (CameraSampleRow, LightSampleRow, DiagnosticRow)
 CHUNK_ROWS = 20_000
 
 

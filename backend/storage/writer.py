@@ -116,7 +116,7 @@ class BatchWriter:
         Raises ``TypeError`` for something that is not a table model (a programming error).
         """
         if getattr(type(record), "__table__", None) is None:
-            raise TypeError(f"record: expected a table model such as CameraSample, "
+            raise TypeError(f"record: expected a table model such as CameraSampleRow, "
                             f"got {type(record).__name__}")
         with self._lock:
             if self._closed or len(self._buffer) + self._pending_len >= self.capacity:

@@ -305,7 +305,7 @@ def test_a_50_mb_body_without_a_token_is_refused_before_it_is_read(tmp_path):
 def test_samples_pages_are_bounded_and_streamed(loopback):
     service = loopback.app.state.service
     for i in range(1200):
-        service.writer.put_row(storage.CameraSample, {
+        service.writer.put_row(storage.CameraSampleRow, {
             "run_id": None, "t_s": 1000.0 + i / 30, "camera_id": "cam0", "sequence": i,
             "brightness": 64.0, "exposure_us": 1000.0, "gain_db": 0.0, "metric": 0.5,
             "weight": None, "standard": True, "bracket_level": None})

@@ -11,7 +11,7 @@ def test_diagnostics_round_trip_with_filters(tmp_path):
     fit = {"fits": {"cam0": {"x": [1.0, 2.0], "y": [0.5, 0.7], "chosen_us": 1500.0}}}
     with storage.BatchWriter(engine) as w:
         for i in range(5):
-            w.put_row(storage.Diagnostic, {"run_id": run.id, "t_s": float(i),
+            w.put_row(storage.DiagnosticRow, {"run_id": run.id, "t_s": float(i),
                                            "mode": "bracketing", "data": fit})
         assert w.flush()
     rows = storage.diagnostics(engine, run_id=run.id, t_start_s=1.0, t_end_s=3.0)

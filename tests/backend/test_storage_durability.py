@@ -18,8 +18,8 @@ from pathlib import Path
 from sqlalchemy import select
 
 from lightwell.backend.storage import (
-    CameraSample,
-    LightSample,
+    CameraSampleRow,
+    LightSampleRow,
     create_db,
     get_run,
     integrity_ok,
@@ -33,8 +33,8 @@ CHILD = r"""
 import os, sys, time
 from lightwell.backend.storage import (
     BatchWriter,
-    CameraSample,
-    LightSample,
+    CameraSampleRow,
+    LightSampleRow,
     open_database,
     start_run,
 )
@@ -51,9 +51,9 @@ i = 0
 while True:
     t = time.time()
     for c in range(4):
-        writer.put(CameraSample(run_id=run.id, t_s=t, camera_id=f"cam{c}", sequence=i,
+        writer.put(CameraSampleRow(run_id=run.id, t_s=t, camera_id=f"cam{c}", sequence=i,
                                 brightness=64.0, exposure_us=1500.0, gain_db=3.0))
-    writer.put(LightSample(run_id=run.id, t_s=t, duty=0.4))
+    writer.put(LightSampleRow(run_id=run.id, t_s=t, duty=0.4))
     os.write(log, f"{i} {t!r}\n".encode())
     i += 1
     next_s += period_s
@@ -112,14 +112,16 @@ def test_sigkill_during_a_run_loses_at_most_the_last_second(tmp_path: Path) -> N
     assert run is not None and run.status == "aborted" and run.ended_at is not None
     with engine.connect() as conn:
         for c in range(4):
-            stored = set(conn.execute(select(CameraSample.sequence).where(
-                CameraSample.run_id == run_id, CameraSample.camera_id == f"cam{c}")).scalars())
+            stored = set(conn.execute(select(CameraSampleRow.sequence).where(
+                CameraSampleRow.run_id == run_id,
+                CameraSampleRow.camera_id == f"cam{c}")).scalars())
             missing = must_have - stored
             assert not missing, f"cam{c}: {len(missing)} samples older than 1 s lost"
-        light_t = set(conn.execute(select(LightSample.t_s)
-                                   .where(LightSample.run_id == run_id)).scalars())
-        last_ts = conn.execute(select(CameraSample.ts_utc).where(CameraSample.run_id == run_id)
-                               .order_by(CameraSample.t_s.desc()).limit(1)).scalar()
+        light_t = set(conn.execute(select(LightSampleRow.t_s)
+                                   .where(LightSampleRow.run_id == run_id)).scalars())
+        last_ts = conn.execute(select(CameraSampleRow.ts_utc)
+                               .where(CameraSampleRow.run_id == run_id)
+                               .order_by(CameraSampleRow.t_s.desc()).limit(1)).scalar()
     assert {t for _, t in puts if t <= kill_time - 1.0} <= light_t
     assert run.ended_at >= last_ts.replace(tzinfo=run.ended_at.tzinfo)
     assert run.ended_at.timestamp() <= kill_time + 1.0

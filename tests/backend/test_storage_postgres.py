@@ -29,7 +29,7 @@ def test_schema_runs_samples_calibrations_on_postgres(engine):
         storage.start_run(engine, "second", "manual", None, {}, {})
     with storage.BatchWriter(engine, flush_interval_s=0.05) as writer:
         for i in range(200):
-            writer.put_row(storage.CameraSample, {
+            writer.put_row(storage.CameraSampleRow, {
                 "run_id": run.id, "t_s": i / 30, "camera_id": f"cam{i % 2}", "sequence": i,
                 "brightness": 60 + i % 5, "exposure_us": 5000.0, "gain_db": 3.0,
                 "standard": True})

@@ -15,9 +15,9 @@ from lightwell.backend.storage import (
     CAMERA_COLUMNS,
     LIGHT_COLUMNS,
     BatchWriter,
-    CameraSample,
-    Event,
-    LightSample,
+    CameraSampleRow,
+    EventRow,
+    LightSampleRow,
     NotFoundError,
     RunConflictError,
     activate_calibration,
@@ -56,17 +56,17 @@ def filled(engine: Engine) -> tuple[Engine, int]:
     with BatchWriter(engine, start=False) as writer:
         for i in range(10):
             for c in range(3):
-                writer.put(CameraSample(run_id=run.id, t_s=i / 10, camera_id=f"cam{c}",
+                writer.put(CameraSampleRow(run_id=run.id, t_s=i / 10, camera_id=f"cam{c}",
                                         sequence=i, brightness=60.0 + c, exposure_us=1000.0,
                                         gain_db=1.5, metric=0.25, weight=1 / 3,
                                         standard=i % 2 == 0,
                                         bracket_level="mid" if c == 2 else None))
-            writer.put(LightSample(run_id=run.id, t_s=i / 10, duty=i / 10, power_w=2.0))
-        writer.put(CameraSample(t_s=5.0, camera_id="cam0", sequence=99, brightness=1.0,
+            writer.put(LightSampleRow(run_id=run.id, t_s=i / 10, duty=i / 10, power_w=2.0))
+        writer.put(CameraSampleRow(t_s=5.0, camera_id="cam0", sequence=99, brightness=1.0,
                                 exposure_us=1.0, gain_db=0.0))  # outside any run
         for t_s, level, kind in ((0.1, "info", "run-start"), (0.5, "warning", "camera-offline"),
                                  (0.9, "error", "worker-restart")):
-            writer.put(Event(run_id=run.id, t_s=t_s, level=level, kind=kind, message=kind,
+            writer.put(EventRow(run_id=run.id, t_s=t_s, level=level, kind=kind, message=kind,
                              data={"t": t_s}))
         assert writer.flush()
     return engine, run.id

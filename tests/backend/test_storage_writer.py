@@ -11,9 +11,9 @@ from sqlalchemy import Engine, event, func, select
 
 from lightwell.backend.storage import (
     BatchWriter,
-    CameraSample,
-    Event,
-    LightSample,
+    CameraSampleRow,
+    EventRow,
+    LightSampleRow,
     create_db,
     init_schema,
     start_run,
@@ -34,8 +34,8 @@ def engine(db_path: Path) -> Iterator[Engine]:
     eng.dispose()
 
 
-def camera(i: int, run_id: int | None = None, camera_id: str = "cam0") -> CameraSample:
-    return CameraSample(run_id=run_id, t_s=i / 30.0, camera_id=camera_id, sequence=i,
+def camera(i: int, run_id: int | None = None, camera_id: str = "cam0") -> CameraSampleRow:
+    return CameraSampleRow(run_id=run_id, t_s=i / 30.0, camera_id=camera_id, sequence=i,
                         brightness=64.0, exposure_us=1000.0 + i, gain_db=2.0)
 
 
@@ -54,23 +54,24 @@ def test_everything_put_is_written_in_batches(engine: Engine) -> None:
         for i in range(600):  # 5 s of a 4-camera rig, put at once
             for c in range(4):
                 assert writer.put(camera(i, run.id, f"cam{c}"))
-            assert writer.put(LightSample(run_id=run.id, t_s=i / 30.0, duty=0.3))
-        writer.put(Event(run_id=run.id, t_s=1.0, kind="camera-offline", level="warning",
+            assert writer.put(LightSampleRow(run_id=run.id, t_s=i / 30.0, duty=0.3))
+        writer.put(EventRow(run_id=run.id, t_s=1.0, kind="camera-offline", level="warning",
                          message="cam2 lost", data={"camera_id": "cam2"}))
         wait_until(lambda: writer.written == 3001)  # the thread drains without flush()
         assert writer.buffered == 0 and writer.dropped == 0 and writer.last_error is None
-    assert count(engine, CameraSample) == 2400
-    assert count(engine, LightSample) == 600
-    assert count(engine, Event) == 1
+    assert count(engine, CameraSampleRow) == 2400
+    assert count(engine, LightSampleRow) == 600
+    assert count(engine, EventRow) == 1
     assert writer.stats().flushes >= 1
 
 
 def test_rows_can_be_put_as_plain_dicts(engine: Engine) -> None:
     with BatchWriter(engine) as writer:
-        writer.put_row(LightSample, {"t_s": 0.5, "duty": 0.25, "power_w": 3.0})
+        writer.put_row(LightSampleRow, {"t_s": 0.5, "duty": 0.25, "power_w": 3.0})
         assert writer.flush()
     with engine.connect() as conn:
-        assert conn.execute(select(LightSample.duty, LightSample.run_id)).one() == (0.25, None)
+        row = conn.execute(select(LightSampleRow.duty, LightSampleRow.run_id)).one()
+        assert row == (0.25, None)
 
 
 def test_put_on_a_full_buffer_returns_at_once_and_counts_the_drop(engine: Engine) -> None:
@@ -79,10 +80,10 @@ def test_put_on_a_full_buffer_returns_at_once_and_counts_the_drop(engine: Engine
     assert accepted == [True] * 10 + [False] * 15
     assert (writer.buffered, writer.dropped, writer.written) == (10, 15, 0)
     assert writer.flush()
-    assert count(engine, CameraSample) == 10
+    assert count(engine, CameraSampleRow) == 10
     # the oldest were kept: the drop policy rejects the newcomers
     with engine.connect() as conn:
-        assert sorted(conn.execute(select(CameraSample.sequence)).scalars()) == list(range(10))
+        assert sorted(conn.execute(select(CameraSampleRow.sequence)).scalars()) == list(range(10))
     assert writer.put(camera(99))  # room again
     writer.close()
     writer.close()  # safe twice
@@ -122,7 +123,7 @@ def test_buffers_and_retries_while_the_database_is_locked(engine: Engine, db_pat
     assert writer.last_error is None
     writer.close()
     with engine.connect() as conn:
-        seqs = list(conn.execute(select(CameraSample.sequence).order_by(CameraSample.id))
+        seqs = list(conn.execute(select(CameraSampleRow.sequence).order_by(CameraSampleRow.id))
                     .scalars())
     assert seqs == list(range(1000))  # in order, nothing twice, the first 1000 kept
 
@@ -151,7 +152,7 @@ def test_a_full_disk_is_reported_and_writing_resumes_when_space_returns(db_path:
     eng.dispose()
     wait_until(lambda: writer.written == 2000)
     writer.close()
-    assert count(eng, CameraSample) == 2000
+    assert count(eng, CameraSampleRow) == 2000
     eng.dispose()
 
 
@@ -159,13 +160,13 @@ def test_rows_the_database_rejects_are_dropped_alone(engine: Engine) -> None:
     errors: list[str] = []
     with BatchWriter(engine, on_error=errors.append) as writer:
         writer.put(camera(1))
-        writer.put(Event(t_s=0.0, kind="x", level="catastrophic"))  # violates the level check
+        writer.put(EventRow(t_s=0.0, kind="x", level="catastrophic"))  # violates the level check
         writer.put(camera(2, run_id=999))  # no such run: foreign key
         writer.put(camera(3))
         assert writer.flush()
         assert (writer.written, writer.dropped) == (2, 2)
-    assert count(engine, CameraSample) == 2
-    assert count(engine, Event) == 0
+    assert count(engine, CameraSampleRow) == 2
+    assert count(engine, EventRow) == 0
     assert errors and "rejected" in errors[0]
 
 
@@ -193,5 +194,5 @@ def test_bad_settings_raise_value_error_naming_the_field(engine: Engine) -> None
     with pytest.raises(TypeError, match="record"):
         writer.put({"t_s": 1.0})  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="row"):
-        writer.put_row(LightSample, [1.0])  # type: ignore[arg-type]
+        writer.put_row(LightSampleRow, [1.0])  # type: ignore[arg-type]
     assert writer.buffered == 0

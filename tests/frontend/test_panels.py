@@ -208,7 +208,7 @@ def test_runs_listed_by_name_time_and_ending(tmp_path: Path, server: viser.Viser
     first.stop_run()
     crashed = first.start_run("crashed-run")
     storage.stop_run(first.engine, crashed.id, "aborted")  # as start-up marks a dead run
-    first.run_id = None
+    first.recorder.run_id = None
     left = first.start_run("left-running")
     first.close()  # a clean shutdown ends the running run
     again = Service(settings, rig, start_worker=False)
