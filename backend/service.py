@@ -22,6 +22,14 @@ from lightwell.backend.recorder import Recorder
 from lightwell.backend.rig import RigConfig
 from lightwell.backend.settings import Settings
 from lightwell.backend.state_file import load_state, save_state
+from lightwell.backend.status import (
+    CameraStatus,
+    Ready,
+    ServiceStatus,
+    StorageStatus,
+    SubscriberStatus,
+    WorkerStatus,
+)
 from lightwell.backend.storage.recovery import open_or_set_aside, sqlite_path
 from lightwell.backend.storage.retention import Pruner, RetentionPolicy
 from lightwell.backend.storage.watch import StorageWatch
@@ -309,45 +317,45 @@ class Service:
                                 message=f"database write failed: {message}")])
 
     # -- status ------------------------------------------------------------------------------
-    def status(self) -> dict[str, Any]:
+    def status(self) -> ServiceStatus:
         st: LoopStatus | None = self.hub.status
         w = self.writer.stats()
-        return {
-            "worker": {"state": self.supervisor.worker_state, "pid": self.supervisor.pid,
-                       "restarts": self.supervisor.restarts,
-                       "heartbeat_age_s": self.supervisor.heartbeat_age_s,
-                       "rejected_commands": self.rejected_commands,
-                       "control_rejected": self.control_rejected},
-            "mode": self.state.mode,
-            "control": self.state.model_dump(mode="json"),
-            "cycle": st.cycle if st else 0,
-            "cycle_ms": st.cycle_ms if st else None,
-            "missed_cycles": st.missed_cycles if st else 0,
-            "cameras": {c: {"online": (st.cameras_online.get(c, False) if st else False),
-                            "converged": (st.converged.get(c, False) if st else False)}
-                        for c in self.rig.camera_ids},
-            "light_fault": st.light_fault if st else None,
-            "run_id": self.run_id,
-            "storage": {"written": w.written, "buffered": w.buffered, "dropped": w.dropped,
-                        "last_error": w.last_error, "alarm": self.storage_watch.alarm,
-                        "database_lost": self.storage_watch.database_lost,
-                        "set_aside_at_start": self.database_set_aside},
-            "subscribers": [{"name": f.name, "errors": f.count, "last_error": f.last_error,
-                             "last_t_s": f.last_t_s} for f in self.hub.failures()],
-            "uptime_s": time.time() - self.started_s,
-        }
+        return ServiceStatus(
+            worker=WorkerStatus(
+                state=self.supervisor.worker_state, pid=self.supervisor.pid,
+                restarts=self.supervisor.restarts,
+                heartbeat_age_s=self.supervisor.heartbeat_age_s,
+                rejected_commands=self.rejected_commands, control_rejected=self.control_rejected),
+            mode=self.state.mode,
+            control=self.state.model_dump(mode="json"),
+            cycle=st.cycle if st else 0,
+            cycle_ms=st.cycle_ms if st else None,
+            missed_cycles=st.missed_cycles if st else 0,
+            cameras={c: CameraStatus(online=st.cameras_online.get(c, False) if st else False,
+                                     converged=st.converged.get(c, False) if st else False)
+                     for c in self.rig.camera_ids},
+            light_fault=st.light_fault if st else None,
+            run_id=self.run_id,
+            storage=StorageStatus(
+                written=w.written, buffered=w.buffered, dropped=w.dropped,
+                last_error=w.last_error, alarm=self.storage_watch.alarm,
+                database_lost=self.storage_watch.database_lost,
+                set_aside_at_start=self.database_set_aside),
+            subscribers=[SubscriberStatus(name=f.name, errors=f.count, last_error=f.last_error,
+                                          last_t_s=f.last_t_s) for f in self.hub.failures()],
+            uptime_s=time.time() - self.started_s)
 
-    def ready(self) -> tuple[bool, dict[str, Any]]:
+    def ready(self) -> Ready:
         status = self.status()
         age = self.supervisor.heartbeat_age_s
         alive = self.supervisor.worker_state == "running" and age is not None and age < 2.0
-        cams_ok = any(c["online"] for c in status["cameras"].values())
+        cams_ok = any(c.online for c in status.cameras.values())
         control_ok = self.control_rejected is None
         degraded = self.degraded()
-        return alive and cams_ok and control_ok and not degraded, {
-            "worker_alive": alive, "cameras": status["cameras"],
-            "control_rejected": self.control_rejected,
-            "rejected_commands": self.rejected_commands, "degraded": degraded}
+        return Ready(ready=alive and cams_ok and control_ok and not degraded,
+                     worker_alive=alive, cameras=status.cameras,
+                     control_rejected=self.control_rejected,
+                     rejected_commands=self.rejected_commands, degraded=degraded)
 
     def on_close(self, fn: Callable[[], None]) -> None:
         """Call ``fn`` when the service closes (the dashboard stops with it)."""

@@ -109,12 +109,3 @@ class Health(BaseModel):
     status: str
 
 
-class Ready(BaseModel):
-    ready: bool
-    worker_alive: bool
-    cameras: dict[str, dict[str, bool]]
-    control_rejected: str | None = Field(
-        None, description="why the worker does not run the control state /status shows")
-    rejected_commands: int = Field(0, description="commands the worker refused so far")
-    degraded: list[str] = Field(default_factory=list,
-                                description="what is wrong with recording now (fails ready)")

@@ -237,7 +237,7 @@ def test_a_corrupt_stored_calibration_does_not_stop_start_up(tmp_path):
         cycle = service.hub.status.cycle
         wait_for(lambda: service.hub.status.cycle > cycle + 30, what="30 cycles")
         assert service.supervisor.restarts == 0
-        assert service.status()["cameras"]["cam0"]["online"]
+        assert service.status().cameras["cam0"].online
         ev = stored_events(service, "calibration-invalid", 0)
         assert len(ev) == 1 and f"calibration {bad.id}" in ev[0]["message"]
         kinds = {e["kind"] for e in storage.events(service.engine, limit=10_000)}

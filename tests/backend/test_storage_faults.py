@@ -194,7 +194,7 @@ def test_a_damaged_database_at_start_is_moved_aside_and_control_runs(tmp_path, d
         aside = [p for p in tmp_path.iterdir() if p.name.startswith("lightwell.db.corrupt-")
                  and not p.name.endswith(("-wal", "-shm"))]
         assert len(aside) == 1 and aside[0].read_bytes() == original  # kept, untouched
-        note = service.status()["storage"]["set_aside_at_start"]
+        note = service.status().storage.set_aside_at_start
         assert aside[0].name in note
         assert any(e.kind == "database-corrupt" and e.level == "error"
                    for e in service.hub.events)

@@ -64,14 +64,14 @@ RECOVERY_S = 3.0  # issue 16: back to ready within 3 s of a worker SIGKILL
 def test_ready_again_within_3_s_of_a_worker_sigkill(tmp_path):
     service = start_service(tmp_path)
     try:
-        wait_for(lambda: service.ready()[0], timeout_s=60, what="ready")
+        wait_for(lambda: service.ready().ready, timeout_s=60, what="ready")
         times = []
         for _ in range(3):  # the worst of three kills
             pid = service.supervisor.pid
             killed = time.monotonic()
             os.kill(pid, signal.SIGKILL)
-            wait_for(lambda: not service.ready()[0], timeout_s=2.0, what="not ready")
-            wait_for(lambda: service.ready()[0], timeout_s=30, what="ready again", poll_s=0.01)
+            wait_for(lambda: not service.ready().ready, timeout_s=2.0, what="not ready")
+            wait_for(lambda: service.ready().ready, timeout_s=30, what="ready again", poll_s=0.01)
             times.append(time.monotonic() - killed)
             assert service.supervisor.pid != pid
         print(f"ready again after a worker SIGKILL: {[round(t, 2) for t in times]} s")
@@ -85,7 +85,7 @@ def test_a_hung_worker_gets_sigterm_then_sigkill(tmp_path):
     seen: list = []
     service.hub.subscribe(seen.extend)
     try:
-        wait_for(lambda: service.ready()[0], timeout_s=60, what="ready")
+        wait_for(lambda: service.ready().ready, timeout_s=60, what="ready")
         pid = service.supervisor.pid
         os.kill(pid, signal.SIGSTOP)  # hung: no heartbeat, and deaf to SIGTERM while stopped
         stopped = time.monotonic()
@@ -98,7 +98,7 @@ def test_a_hung_worker_gets_sigterm_then_sigkill(tmp_path):
         # the heartbeat timeout, the grace period after SIGTERM, the poll and the kill
         assert took >= sup.heartbeat_timeout_s + sup.kill_grace_s - 0.1, took
         assert service.supervisor.pid != pid
-        wait_for(lambda: service.ready()[0], timeout_s=30, what="ready again")
+        wait_for(lambda: service.ready().ready, timeout_s=30, what="ready again")
     finally:
         service.close()
 
