@@ -8,9 +8,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from html import escape
+from typing import Literal, TypeVar
 
 import cv2
 import numpy as np
+import numpy.typing as npt
+import viser
+from viser import uplot
 
 PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
            "#7f7f7f", "#bcbd22", "#17becf")
@@ -23,8 +27,9 @@ def colour(i: int) -> str:
 
 
 def line(label: str, stroke: str, *, scale: str | None = None, width: float = 1.5,
-         dash: Sequence[float] | None = None) -> dict:
-    out: dict = {"label": label, "stroke": stroke, "width": width, "points": {"show": False}}
+         dash: Sequence[float] | None = None) -> uplot.Series:
+    out: uplot.Series = {"label": label, "stroke": stroke, "width": width,
+                         "points": {"show": False}}
     if scale:
         out["scale"] = scale
     if dash:
@@ -32,16 +37,16 @@ def line(label: str, stroke: str, *, scale: str | None = None, width: float = 1.
     return out
 
 
-def dots(label: str, stroke: str, *, size: float = 5.0) -> dict:
+def dots(label: str, stroke: str, *, size: float = 5.0) -> uplot.Series:
     return {"label": label, "stroke": stroke, "width": 0,
             "points": {"show": True, "size": size, "stroke": stroke, "fill": stroke}}
 
 
-def x_series(label: str = "t (s)") -> dict:
+def x_series(label: str = "t (s)") -> uplot.Series:
     return {"label": label}
 
 
-TIME_SCALES: dict = {"x": {"time": False}}
+TIME_SCALES: dict[str, uplot.Scale] = {"x": {"time": False}}
 
 
 def time_grid(span_s: float, window_s: float = WINDOW_S, n: int = GRID_POINTS) -> np.ndarray:
@@ -50,7 +55,7 @@ def time_grid(span_s: float, window_s: float = WINDOW_S, n: int = GRID_POINTS) -
     return np.linspace(-min(max(span_s, 1.0), window_s), 0.0, n)
 
 
-def resample(t_s: Sequence[float], values: Sequence[float], now_s: float,
+def resample(t_s: npt.ArrayLike, values: npt.ArrayLike, now_s: float,
              grid: np.ndarray, fill: float = 0.0) -> np.ndarray:
     """``values`` at ``now_s + grid``, linear between samples and held at the ends.
 
@@ -91,10 +96,10 @@ def legend_html(entries: Sequence[tuple[str, str, str]], *, dashed: Sequence[str
             'padding:0 0.5em 0.4em">' + " ".join(items) + "</div>")
 
 
-def y_axis(label: str | None = None, *, scale: str | None = None, side: int = 3,
-           size: int = 52, grid: bool = True) -> dict:
+def y_axis(label: str | None = None, *, scale: str | None = None,
+           side: Literal[0, 1, 2, 3] = 3, size: int = 52, grid: bool = True) -> uplot.Axis:
     """A y axis wide enough for its tick labels (uPlot's default 50 px clips "10,000")."""
-    out: dict = {"size": size, "side": side}
+    out: uplot.Axis = {"size": size, "side": side}
     if scale:
         out["scale"] = scale
     if label:
@@ -105,9 +110,18 @@ def y_axis(label: str | None = None, *, scale: str | None = None, side: int = 3,
     return out
 
 
-X_AXIS: dict = {"label": "t (s)", "labelSize": 18, "size": 40}
-NO_LEGEND: dict = {"show": False}
+X_AXIS: uplot.Axis = {"label": "t (s)", "labelSize": 18, "size": 40}
+NO_LEGEND: uplot.Legend = {"show": False}
 PADDING = (12, 20, 0, 0)  # top, right, bottom, left (px): room for the end ticks' labels
+
+
+T = TypeVar("T")
+
+
+def set_value(handle: viser.GuiInputHandle[T], value: T) -> None:
+    """``handle.value = value``, type-checked: viser 1.1.1 defines the ``value`` setter apart
+    from its getter (another method in between), so mypy takes the property as read-only."""
+    handle.value = value  # type: ignore[misc]  # viser's setter exists; see the docstring
 
 
 def decode_rgb(jpeg: bytes) -> np.ndarray | None:

@@ -20,7 +20,7 @@ import viser
 from lightwell.backend.control_state import ControlState
 from lightwell.backend.service import Service
 from lightwell.controllers import registry
-from lightwell.frontend._common import PERCENT, US_PER_MS
+from lightwell.frontend._common import PERCENT, US_PER_MS, set_value
 
 MANUAL = "manual"
 GAIN_STEP_DB = 0.1
@@ -103,7 +103,7 @@ class ControlsPanel:
         self._on(self.duty, lambda v: {"params": {"duty": round(float(v) / PERCENT, 4)}},
                  MANUAL)
 
-    def _on(self, handle: Any, make: Callable[[Any], dict[str, Any]],
+    def _on(self, handle: viser.GuiInputHandle[Any], make: Callable[[Any], dict[str, Any]],
             params_for: str | None = None) -> None:
         @handle.on_update
         def _(event: viser.GuiEvent) -> None:
@@ -117,20 +117,20 @@ class ControlsPanel:
 
     def show(self, st: ControlState) -> None:
         """Make every control show ``st`` (called after any change, from any source)."""
-        self.mode.value = st.mode
-        self.target.value = float(st.target_brightness)
+        set_value(self.mode, st.mode)
+        set_value(self.target, float(st.target_brightness))
         self._reason(self.target, self.target_reason, target_reason(st.mode))
-        self.method.value = st.brightness_method
-        for cam, handle in self.masters.items():
-            handle.value = cam in st.masters
-        self.vignette.value = st.vignette_enabled
-        self.vignette_mode.value = st.vignette_mode
+        set_value(self.method, st.brightness_method)
+        for cam, box in self.masters.items():
+            set_value(box, cam in st.masters)
+        set_value(self.vignette, st.vignette_enabled)
+        set_value(self.vignette_mode, st.vignette_mode)
         self._reason(self.vignette_mode, self.vignette_reason,
                      None if st.vignette_enabled else VIGNETTE_MODE_REASON)
         manual = self._manual(st)
-        self.exposure.value = manual["exposure_us"] / US_PER_MS
-        self.gain.value = manual["gain_db"]
-        self.duty.value = manual["duty"] * PERCENT
+        set_value(self.exposure, manual["exposure_us"] / US_PER_MS)
+        set_value(self.gain, manual["gain_db"])
+        set_value(self.duty, manual["duty"] * PERCENT)
         reason = manual_reason(st.mode)
         for handle in (self.exposure, self.gain, self.duty):
             handle.disabled = reason is not None
@@ -138,7 +138,8 @@ class ControlsPanel:
         self.manual_reason.visible = reason is not None
 
     @staticmethod
-    def _reason(handle: Any, note: viser.GuiMarkdownHandle, reason: str | None) -> None:
+    def _reason(handle: viser.GuiInputHandle[Any], note: viser.GuiMarkdownHandle,
+                reason: str | None) -> None:
         handle.disabled = reason is not None
         if reason is not None:
             note.content = reason

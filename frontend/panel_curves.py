@@ -14,7 +14,7 @@ import numpy as np
 import viser
 
 from lightwell.backend.hub import TelemetryHub
-from lightwell.backend.telemetry import CameraSample
+from lightwell.backend.telemetry import CameraSample, LightSample
 from lightwell.frontend._common import (
     NO_LEGEND,
     PADDING,
@@ -46,20 +46,22 @@ class CurvesPanel:
         empty = np.zeros(grid.shape)
         cams = [line(c, colour(i)) for i, c in enumerate(self.camera_ids)]
         n = len(self.camera_ids)
-        common = {"scales": TIME_SCALES, "legend": NO_LEGEND, "padding": PADDING}
         self.brightness = gui.add_uplot(
             (grid, *[empty] * (n + 1)),
             (x_series(), *cams, line("target", TARGET_COLOUR, width=1.0, dash=(6, 4))),
             title="Brightness B (0–255)", aspect=2.0,
-            axes=(X_AXIS, y_axis("B", size=48)), **common)
+            axes=(X_AXIS, y_axis("B", size=48)), scales=TIME_SCALES, legend=NO_LEGEND,
+            padding=PADDING)
         self.brightness_legend = gui.add_html(WAITING)
         self.exposure = gui.add_uplot(
             (grid, *[empty] * n), (x_series(), *cams), title="Exposure time (ms)", aspect=2.2,
-            axes=(X_AXIS, y_axis("ms", size=48)), **common)
+            axes=(X_AXIS, y_axis("ms", size=48)), scales=TIME_SCALES, legend=NO_LEGEND,
+            padding=PADDING)
         self.exposure_legend = gui.add_html(WAITING)
         self.gain = gui.add_uplot(
             (grid, *[empty] * n), (x_series(), *cams), title="Gain (dB)", aspect=2.2,
-            axes=(X_AXIS, y_axis("dB", size=48)), **common)
+            axes=(X_AXIS, y_axis("dB", size=48)), scales=TIME_SCALES, legend=NO_LEGEND,
+            padding=PADDING)
         self.gain_legend = gui.add_html(WAITING)
         self.light = gui.add_uplot(
             (grid, empty, empty),
@@ -104,7 +106,8 @@ class CurvesPanel:
                            resample(t_light, power, now, grid))
         self._legends(histories, lights, target)
 
-    def _legends(self, histories: dict, lights: list, target: float) -> None:
+    def _legends(self, histories: dict[str, list[CameraSample]], lights: list[LightSample],
+                 target: float) -> None:
         """Each series' newest value (the sample itself, not the resampled curve)."""
         newest = [h[-1] if h else None for h in histories.values()]
 

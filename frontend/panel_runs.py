@@ -14,6 +14,7 @@ from datetime import datetime
 import numpy as np
 import viser
 from sqlalchemy import Engine
+from viser import uplot
 
 from lightwell.backend import storage
 from lightwell.backend.service import RUN_SHUTDOWN_EVENT, Service
@@ -26,6 +27,7 @@ from lightwell.frontend._common import (
     legend_html,
     line,
     resample,
+    set_value,
     x_series,
     y_axis,
 )
@@ -121,7 +123,7 @@ class RunsPanel:
             self.load = gui.add_button("Load curves")
             self.review_info = gui.add_markdown("")
             zero = np.zeros(1)
-            x_axis = {"label": "t since start (s)", "labelSize": 18, "size": 40}
+            x_axis: uplot.Axis = {"label": "t since start (s)", "labelSize": 18, "size": 40}
             self.review_b = gui.add_uplot(
                 (zero, *[zero] * len(cams)),
                 (x_series("t since start (s)"),
@@ -168,7 +170,7 @@ class RunsPanel:
         if tuple(self.pick.options) != options:
             keep = self.pick.value if self.pick.value in options else options[0]
             self.pick.options = options
-            self.pick.value = keep
+            set_value(self.pick, keep)
 
     def _load(self, event: viser.GuiEvent) -> None:
         run_id = self._labels.get(self.pick.value)
