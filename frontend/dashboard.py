@@ -29,6 +29,7 @@ from lightwell.backend.rig_geometry import rig_geometry
 from lightwell.backend.service import RUN_SHUTDOWN_EVENT, Service
 from lightwell.backend.telemetry import Event, Telemetry, Thumbnail
 from lightwell.controllers import registry
+from lightwell.controllers.bracketing import BracketingParams
 from lightwell.controllers.exposure import ExposurePlan
 from lightwell.frontend.panel_controls import ControlsPanel
 from lightwell.frontend.panel_curves import CurvesPanel
@@ -149,6 +150,8 @@ class Dashboard:
         """The plan bracketing splits exposure values with (the rig's limits, its stages)."""
         try:
             params = registry.get("bracketing").Params(**state.mode_params("bracketing"))
+            if not isinstance(params, BracketingParams):  # a "bracketing" without stages
+                return None
             return ExposurePlan(limits=self.service.rig.limits, stages=params.stages)
         except ValueError:
             return None
