@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from pydantic import BaseModel
 
@@ -38,10 +38,10 @@ class Backend:
         return getattr(module, attr)
 
     def params_model(self) -> type[BaseModel]:
-        return self._load(self.params)
+        return cast(type[BaseModel], self._load(self.params))
 
     def factory(self) -> Callable[..., Any]:
-        return self._load(self.target)
+        return cast(Callable[..., Any], self._load(self.target))
 
     def validate(self, params: dict[str, Any]) -> BaseModel:
         return self.params_model().model_validate(params)

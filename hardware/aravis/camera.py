@@ -189,7 +189,7 @@ class AravisCamera(Camera):
         if not session.alive():
             raise self._lose("no frame and no answer on the control channel")
         detail = f"; {incomplete} incomplete frame(s) (lost packets)" if incomplete else ""
-        mode = self.params.trigger
+        mode: str = self.params.trigger
         if mode == "hardware":
             mode = f"hardware trigger on {self.params.trigger_source}"
         raise FrameTimeout(f"{self._where()}: no complete frame in time ({mode}){detail}")

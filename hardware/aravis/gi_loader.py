@@ -44,4 +44,4 @@ def glib_error_type() -> type[BaseException]:
     load_aravis()
     from gi.repository import GLib
 
-    return GLib.Error
+    return GLib.Error  # type: ignore[no-any-return]  # gi.repository is untyped

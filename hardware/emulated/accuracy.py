@@ -98,7 +98,8 @@ def pair_errors(stack: BracketStack, options: StackOptions | None = None, *,
         log_t = math.log(stack.exposure_times_s[j])
         target_ok = (real >= lo) & (real <= hi)
         # in `sub`, the next longer exposure keeps index j - 1, the next shorter moves to j
-        for direction, k in (("above", j - 1), ("below", j)):
+        sides: tuple[tuple[Direction, int], ...] = (("above", j - 1), ("below", j))
+        for direction, k in sides:
             if not 0 <= k < len(sub):
                 continue
             source = sub.images[k]

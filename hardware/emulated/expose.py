@@ -18,7 +18,10 @@ per-channel levels, quantised to 8, 12 or 16 bits (levels × (2^bits − 1)/255,
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from lightwell.controllers.crf import N_LEVELS, ResponseCurve
@@ -54,7 +57,9 @@ def noise_sigma(s: np.ndarray, gain_db: float, noise: SensorNoise) -> np.ndarray
     """σ of the signal (fraction of full scale) for signal ``s`` at ``gain_db``."""
     g = 10.0 ** (gain_db / 20.0)
     per_e = g / noise.full_well_e  # full-scale fraction per electron
-    return np.sqrt(np.maximum(s, 0.0) * per_e + (noise.read_noise_e * per_e) ** 2)
+    sigma: NDArray[np.floating[Any]] = np.sqrt(
+        np.maximum(s, 0.0) * per_e + (noise.read_noise_e * per_e) ** 2)
+    return sigma
 
 
 def expose_levels(log_irradiance: np.ndarray, log_e: float, curve: ResponseCurve, *,

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lightwell.controllers.types import CameraSettings
@@ -191,7 +192,7 @@ class SimCamera(Camera):
             light = self.light_at(index, s.exposure_us)
         mu = self.view.render(scene_t_s, light, scale, exposure_s, self._ws.mu)
         if self._black_dn > 0:
-            cv2.add(mu, self._black_dn, dst=self._ws.mu)
+            cv2.add(mu, self._black_dn, dst=self._ws.mu)  # type: ignore[call-overload]
             mu = self._ws.mu
         return mu
 
@@ -228,12 +229,14 @@ class SimCamera(Camera):
         4.4 ms for numpy's gather ``lut[q]``, which stays for LUTs wider than remap's 32767
         coordinate range."""
         if self._lut_row.shape[1] > 32767:
-            return self._lut16[q]
-        if self._lut_x is None or self._lut_x.shape != q.shape:
+            values: NDArray[np.unsignedinteger[Any]] = self._lut16[q]
+            return values
+        if self._lut_x is None or self._lut_y is None or self._lut_x.shape != q.shape:
             self._lut_x = np.empty(q.shape, np.float32)
             self._lut_y = np.zeros(q.shape, np.float32)
         np.copyto(self._lut_x, q)
-        cv2.min(self._lut_x, float(self._lut_row.shape[1] - 1), dst=self._lut_x)
+        cv2.min(  # type: ignore[call-overload]
+            self._lut_x, float(self._lut_row.shape[1] - 1), dst=self._lut_x)
         return cv2.remap(self._lut_row, self._lut_x, self._lut_y, cv2.INTER_NEAREST)
 
     def noiseless_raw(self, index: int, settings: CameraSettings) -> np.ndarray:

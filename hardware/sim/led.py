@@ -13,6 +13,7 @@ import itertools
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
@@ -50,7 +51,7 @@ class LedResponse(BaseModel):
             return float(np.interp(d, xs, ys))
         if d <= self.dead_zone_duty:
             return 0.0
-        return ((d - self.dead_zone_duty) / (1.0 - self.dead_zone_duty)) ** self.exponent
+        return float(((d - self.dead_zone_duty) / (1.0 - self.dead_zone_duty)) ** self.exponent)
 
 
 class LedHead(BaseModel):
@@ -85,7 +86,7 @@ class LedBar(BaseModel):
 
     def illuminance_lx(
         self, points_m: np.ndarray, normals: np.ndarray, origin_m: np.ndarray
-    ) -> np.ndarray:
+    ) -> NDArray[np.float32]:
         """Illuminance (lx at full output) at surface points (…, 3) with inward normals (…, 3)."""
         vec = points_m - origin_m.astype(np.float32)
         dist2 = np.maximum(np.einsum("...i,...i->...", vec, vec), 1e-6)
@@ -96,7 +97,8 @@ class LedBar(BaseModel):
         for head in self.heads:
             cos_beam = np.clip(unit @ head.direction().astype(np.float32), 0.0, 1.0)
             total += (cos_beam ** head.beam_exponent).astype(np.float32)
-        return (self.intensity_cd * total * cos_inc / dist2).astype(np.float32)
+        lux: NDArray[np.float32] = (self.intensity_cd * total * cos_inc / dist2).astype(np.float32)
+        return lux
 
 
 def default_heads(yaws_deg: list[float], half_angle_deg: float = 60.0) -> list[LedHead]:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from lightwell.controllers.crf import N_LEVELS, ResponseCurve
 
@@ -58,16 +59,17 @@ def load_memorial_stack(stack_dir: str | Path) -> tuple[list[np.ndarray], np.nda
     return images, np.array(times)
 
 
-def recover_memorial(stack_dir: str | Path) -> np.ndarray:
+def recover_memorial(stack_dir: str | Path) -> NDArray[np.float64]:
     """The relative exposure (256 values, 1 at level 255) of each level: see the module doc."""
     images, times = load_memorial_stack(stack_dir)
     keep = [i for i in MEMORIAL_IMAGES if i < len(images)]
     lo, hi = MEMORIAL_RELIABLE
-    curve = ResponseCurve.calibrate([images[i] for i in keep], times[keep], samples=300, seed=0,
-                                    region=MEMORIAL_CROP, min_in_range=0.05,
-                                    reliable_min=lo, reliable_max=hi)
+    curve = ResponseCurve.calibrate([images[i] for i in keep], times[keep].tolist(),
+                                    samples=300, seed=0, region=MEMORIAL_CROP,
+                                    min_in_range=0.05, reliable_min=lo, reliable_max=hi)
     log_g = curve.luma("mean").log_g[0]
-    return np.exp(log_g - log_g[-1])
+    rel: NDArray[np.float64] = np.exp(log_g - log_g[-1])
+    return rel
 
 
 def write_table(path: str | Path, relative_exposure: np.ndarray, source: str) -> None:

@@ -8,9 +8,10 @@ u to the right, v down, pixel centres at (i + 0.5).
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 BAYER_RGGB = np.array([[0, 1], [1, 2]], dtype=np.int8)
@@ -57,19 +58,20 @@ class CameraGeometry(BaseModel):
         down = np.cross(fwd, right)
         return fwd, right, down
 
-    def pixel_offsets(self, block: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    def pixel_offsets(self, block: int = 1
+                      ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """(x, y) offsets from the principal point, in px (float32), of every pixel centre —
         or, with ``block`` > 1, of the centre of every block × block tile."""
         x = (np.arange(self.width // block, dtype=np.float32) + 0.5) * block - self.width / 2.0
         y = (np.arange(self.height // block, dtype=np.float32) + 0.5) * block - self.height / 2.0
         return np.meshgrid(x, y)
 
-    def rays(self, block: int = 1) -> np.ndarray:
+    def rays(self, block: int = 1) -> NDArray[np.float32]:
         """Unit ray directions in the rig frame of every pixel (or block), (h, w, 3) float32."""
         fwd, right, down = (a.astype(np.float32) for a in self.axes())
         xs, ys = self.pixel_offsets(block)
         f = np.float32(self.focal_px)
-        rays = f * fwd + xs[..., None] * right + ys[..., None] * down
+        rays: NDArray[np.float32] = f * fwd + xs[..., None] * right + ys[..., None] * down
         rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
         return rays
 
@@ -96,7 +98,7 @@ def cylinder_hits(origin_m: np.ndarray, rays: np.ndarray, radius_m: float,
     return t, o + rays * t[..., None]
 
 
-def vignetting_map(geometry: CameraGeometry, vignetting: Vignetting) -> np.ndarray:
+def vignetting_map(geometry: CameraGeometry, vignetting: Vignetting) -> NDArray[np.float32]:
     """Relative illumination per pixel (1 at the optical centre), float32 (h, w)."""
     xs, ys = geometry.pixel_offsets()
     r2 = xs * xs + ys * ys
@@ -115,14 +117,16 @@ def vignetting_map(geometry: CameraGeometry, vignetting: Vignetting) -> np.ndarr
     return v.astype(np.float32)
 
 
-def bayer_channels(height: int, width: int) -> np.ndarray:
+def bayer_channels(height: int, width: int) -> NDArray[np.int8]:
     """Channel index (0 R, 1 G, 2 B) of every site of an RGGB mosaic, int8 (h, w)."""
     return np.tile(BAYER_RGGB, (height // 2, width // 2))
 
 
-def per_site(values_rgb: tuple[float, float, float], channels: np.ndarray) -> np.ndarray:
+def per_site(values_rgb: tuple[float, float, float], channels: NDArray[np.integer[Any]]
+             ) -> NDArray[np.float32]:
     """A per-site float32 map holding ``values_rgb[channel]``."""
-    return np.asarray(values_rgb, dtype=np.float32)[channels]
+    site_values: NDArray[np.float32] = np.asarray(values_rgb, dtype=np.float32)[channels]
+    return site_values
 
 
 def mosaic_from_bgr(image_bgr: np.ndarray) -> np.ndarray:

@@ -31,9 +31,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import cache
-from typing import Literal, Protocol, get_args, runtime_checkable
+from typing import Literal, Protocol, TypeVar, get_args, runtime_checkable
 
 import numpy as np
+from numpy.typing import NDArray
 
 LINEAR_LEVELS = 4096
 """Size of the 12-bit linear domain the sensor quantises to."""
@@ -42,7 +43,8 @@ ResponseName = Literal["linear", "gamma-2.2", "srgb", "filmic", "measured-memori
 RESPONSE_NAMES: tuple[str, ...] = get_args(ResponseName)
 
 BitDepth = Literal[8, 12, 16]
-PIXEL_FORMATS: dict[int, str] = {8: "BayerRG8", 12: "BayerRG12", 16: "BayerRG16"}
+PixelFormat = Literal["BayerRG8", "BayerRG12", "BayerRG16"]
+PIXEL_FORMATS: dict[int, PixelFormat] = {8: "BayerRG8", 12: "BayerRG12", 16: "BayerRG16"}
 """Output pixel format of each bit depth (12 and 16 bits are stored in uint16)."""
 
 
@@ -83,7 +85,10 @@ HABLE_A, HABLE_B, HABLE_C, HABLE_D, HABLE_E, HABLE_F = 0.15, 0.50, 0.10, 0.20, 0
 HABLE_WHITE = 11.2
 
 
-def _hable(v: np.ndarray) -> np.ndarray:
+_Hable = TypeVar("_Hable", np.float64, NDArray[np.float64])
+
+
+def _hable(v: _Hable) -> _Hable:
     a, b, c, d, e, f = HABLE_A, HABLE_B, HABLE_C, HABLE_D, HABLE_E, HABLE_F
     return (v * (a * v + c * b) + d * e) / (v * (a * v + b) + d * f) - e / f
 
@@ -108,7 +113,8 @@ def measured_encode(x: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         log_x = np.log(x)
     levels = np.arange(rel.size, dtype=np.float64)
-    return np.interp(log_x, np.log(rel), levels, left=0.0) / (rel.size - 1)
+    encoded: NDArray[np.float64] = np.interp(log_x, np.log(rel), levels, left=0.0) / (rel.size - 1)
+    return encoded
 
 
 _NAMED: dict[str, Callable[[np.ndarray], np.ndarray]] = {

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -59,6 +59,9 @@ from lightwell.hardware.sim.scene_hdr import HdrScene
 from lightwell.hardware.sim.scene_wall import WallScene
 from lightwell.hardware.sim.sensor import SensorConfig
 from lightwell.hardware.sim.variant import CameraVariant, mismatch_factors
+
+if TYPE_CHECKING:  # hardware.emulated.rig imports this module
+    from lightwell.hardware.emulated.rig import EmulatedRig
 
 PACKAGED_SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 """The radiance maps shipped with the project (with their licence)."""
@@ -229,6 +232,38 @@ def get_scenario(name: str) -> Scenario:
         raise KeyError(f"unknown scenario {name!r}; choose from {sorted(SCENARIOS)}") from None
 
 
+SimulatedScenarioName = Literal["light-switch", "dark-conduit", "tunnel-view", "conduit-speed",
+                                "well-lit", "mixed-directions", "hdr-panorama"]
+"""The names in :data:`SCENARIOS` whose scene is simulated (every ``scene_kind`` but
+``emulated``): :func:`build_rig` gives a :class:`SimRig` for them."""
+
+
+@overload
+def build_rig(
+    name: SimulatedScenarioName,
+    cameras: int = ...,
+    resolution: tuple[int, int] = ...,
+    seed: int = ...,
+    scene_file: str | Path | None = ...,
+    real_time: bool = ...,
+    start_s: float = ...,
+    variant: CameraVariant | None = ...,
+) -> SimRig: ...
+
+
+@overload
+def build_rig(
+    name: str,
+    cameras: int = ...,
+    resolution: tuple[int, int] = ...,
+    seed: int = ...,
+    scene_file: str | Path | None = ...,
+    real_time: bool = ...,
+    start_s: float = ...,
+    variant: CameraVariant | None = ...,
+) -> SimRig | EmulatedRig: ...
+
+
 def build_rig(
     name: str,
     cameras: int = 4,
@@ -238,8 +273,9 @@ def build_rig(
     real_time: bool = False,
     start_s: float = 0.0,
     variant: CameraVariant | None = None,
-) -> SimRig:
-    """A :class:`SimRig` for scenario ``name`` with ``cameras`` cameras of ``resolution`` (w, h).
+) -> SimRig | EmulatedRig:
+    """A :class:`SimRig` for scenario ``name`` with ``cameras`` cameras of ``resolution`` (w, h);
+    for an emulated scenario (``memorial-emulated``), the emulated camera's rig of that shape.
 
     ``variant`` (None: nominal) changes the camera models and the light; the rig keeps it as
     ``rig.variant`` and the scenario as the variant made it (its fps and delay) as
@@ -274,7 +310,7 @@ def build_rig(
         sensor = base_sensor.model_copy(update={
             "sensitivity_e_per_lx_s": base_sensor.sensitivity_e_per_lx_s * factors[i],
             "prnu_pct": var.fpn_pct, "black_level": var.black_level})
-        extra = {"vignetting": vignetting} if vignetting is not None else {}
+        extra: dict[str, Any] = {"vignetting": vignetting} if vignetting is not None else {}
         configs.append(SimCameraConfig(
             camera_id=f"cam{i}",
             geometry=CameraGeometry(width=width, height=height, hfov_deg=sc.hfov_deg, yaw_deg=y),

@@ -21,6 +21,7 @@ import math
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from lightwell.hardware.sim.events import Event, OpeningAhead, SceneState
 from lightwell.hardware.sim.led import LedBar
@@ -86,9 +87,10 @@ class _ConduitView(SceneView):
                    interpolation=cv2.INTER_NEAREST)
         cv2.addWeighted(self._led, scale * led_output, self._amb, scale * amb, 0.0, dst=out)
         cv2.multiply(out, self._alb, dst=out)
-        if opening is not None and self._u_max > opening:
-            mask = cv2.compare(self._u_hit, opening, cv2.CMP_GT)
-            bright = cv2.multiply(self._site, scale * st.opening_irradiance_lx)
+        if opening is not None and self._u_hit is not None and self._u_max > opening:
+            mask = cv2.compare(self._u_hit, opening, cv2.CMP_GT)  # type: ignore[call-overload]
+            bright = cv2.multiply(  # type: ignore[call-overload]
+                self._site, scale * st.opening_irradiance_lx)
             cv2.copyTo(bright, mask, out)
         return out
 
@@ -205,5 +207,6 @@ def _flow_per_m(geometry: CameraGeometry, points: np.ndarray, step_m: float = 1e
     fwd = geometry.axes()[0]
     ok = points @ fwd > 0.05
     back = np.array([step_m, 0.0, 0.0])
-    d = (geometry.project(points[ok] - back) - geometry.project(points[ok] + back)) / (2 * step_m)
+    d: NDArray[np.float64] = (geometry.project(points[ok] - back)
+                              - geometry.project(points[ok] + back)) / (2 * step_m)
     return d

@@ -63,6 +63,7 @@ def load_radiance(path: str | Path) -> np.ndarray:
     if not p.is_file():
         raise FileNotFoundError(f"radiance map not found: {p}")
     suffix = p.suffix.lower()
+    img: np.ndarray | None
     if suffix == ".exr":
         img = _read_exr(p)
     elif suffix in (".hdr", ".pic", ".rgbe"):
@@ -85,7 +86,8 @@ def _luminance(bgr: np.ndarray) -> np.ndarray:
 
 
 class _HdrView(SceneView):
-    def __init__(self, scene: HdrScene, base: np.ndarray | None, maps: tuple | None,
+    def __init__(self, scene: HdrScene, base: np.ndarray | None,
+                 maps: tuple[np.ndarray, np.ndarray] | None,
                  led_map: np.ndarray, site_gain: np.ndarray, focal_px: float,
                  turn_speed_px: float = 0.0) -> None:
         self.scene = scene
@@ -108,6 +110,7 @@ class _HdrView(SceneView):
         if self._base is not None:
             cv2.addWeighted(self._base, k_amb, self._led, scale * led_output, 0.0, dst=out)
         else:
+            assert self._maps is not None and self._tmp is not None  # both set without a base
             src = sc.rotated_source(t_s)
             cv2.remap(src, self._maps[0], self._maps[1], cv2.INTER_LINEAR, dst=out,
                       borderMode=cv2.BORDER_WRAP)
@@ -169,7 +172,7 @@ class HdrScene(Scene):
             return self._rot_cache[1]
         w = self.image_bgr.shape[1]
         shift_px = -math.radians(self.motion.yaw_deg(t_s)) / (2 * math.pi) * w
-        m = np.float32([[1, 0, shift_px], [0, 1, 0]])
+        m = np.array([[1, 0, shift_px], [0, 1, 0]], dtype=np.float32)
         src = cv2.warpAffine(self._stack, m, (w, self._stack.shape[0]),
                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                              borderMode=cv2.BORDER_WRAP)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 ADC_MAX_DN = 4095
@@ -57,13 +58,14 @@ class SensorConfig(BaseModel):
         return self.black_level * ADC_MAX_DN
 
 
-def prnu_map(shape: tuple[int, int], prnu_pct: float, seed: int) -> np.ndarray | None:
+def prnu_map(shape: tuple[int, int], prnu_pct: float, seed: int) -> NDArray[np.float32] | None:
     """Per-site fixed-pattern gain 1 + prnu_pct/100 · n (float32), or None without PRNU."""
     if prnu_pct <= 0:
         return None
     rng = np.random.default_rng([0x5F9E, int(seed)])
     gain = 1.0 + (prnu_pct / 100.0) * rng.standard_normal(shape, dtype=np.float32)
-    return np.maximum(gain, 0.0).astype(np.float32)
+    prnu: NDArray[np.float32] = np.maximum(gain, 0.0).astype(np.float32)
+    return prnu
 
 
 @dataclass
@@ -102,9 +104,9 @@ def to_dn_fast(mu: np.ndarray, terms: NoiseTerms | None, noise: np.ndarray | Non
         cv2.multiply(sd, noise, dst=sd, scale=sign)
         cv2.add(mu, sd, dst=ws.q, dtype=cv2.CV_16U)  # adds, rounds, saturates at 0 and 65535
     else:
-        cv2.add(mu, 0.0, dst=ws.q, dtype=cv2.CV_16U)
+        cv2.add(mu, 0.0, dst=ws.q, dtype=cv2.CV_16U)  # type: ignore[call-overload]
     if clip:
-        cv2.min(ws.q, ADC_MAX_DN, dst=ws.q)
+        cv2.min(ws.q, ADC_MAX_DN, dst=ws.q)  # type: ignore[call-overload]
     return ws.q
 
 

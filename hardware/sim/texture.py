@@ -7,9 +7,11 @@ from functools import lru_cache
 import cv2
 import numpy as np
 import scipy.fft as sfft
+from numpy.typing import NDArray
 
 
-def _fractal_noise(rows: int, cols: int, rng: np.random.Generator, slope: float) -> np.ndarray:
+def _fractal_noise(rows: int, cols: int, rng: np.random.Generator, slope: float
+                   ) -> NDArray[np.float32]:
     """Periodic noise with a power-law spectrum (FFT-filtered white noise), zero mean, unit std."""
     white = rng.standard_normal((rows, cols), dtype=np.float32)
     spec = sfft.rfft2(white, workers=-1)
@@ -20,7 +22,7 @@ def _fractal_noise(rows: int, cols: int, rng: np.random.Generator, slope: float)
     amp = f ** np.float32(-slope)
     amp[0, 0] = 0.0
     spec *= amp
-    field = sfft.irfft2(spec, s=(rows, cols), workers=-1).astype(np.float32)
+    field: NDArray[np.float32] = sfft.irfft2(spec, s=(rows, cols), workers=-1).astype(np.float32)
     field -= field.mean()
     std = field.std()
     return field / std if std > 0 else field

@@ -29,13 +29,17 @@ STRONG_VIGNETTING = Vignetting(kind="poly", coeffs=(-1.0, 0.25, 0.0))
 vignette correction's default model (``lightwell.controllers.vignette.DEFAULT_FALLOFF_POINTS``)."""
 
 
+def _default_responses() -> list[ResponseName]:
+    return ["gamma-2.2"]
+
+
 class CameraVariant(BaseModel):
     """A camera model (see the module doc); every default means "as the scenario has it"."""
 
     model_config = ConfigDict(extra="forbid")
 
     name: str = "nominal"
-    responses: list[ResponseName] = Field(default_factory=lambda: ["gamma-2.2"], min_length=1)
+    responses: list[ResponseName] = Field(default_factory=_default_responses, min_length=1)
     """Response of each camera, cycled over cam0, cam1, …"""
     bit_depth: Literal[8, 12, 16] = 8
     """Output pixel format BayerRG8, BayerRG12 (0..4095) or BayerRG16 (0..65535)."""

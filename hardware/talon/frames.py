@@ -51,6 +51,7 @@ Phoenix-netmf's soft-limit fault bits in byte 3 overlap the applied throttle, so
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,20 +59,25 @@ from typing import Any
 from lightwell.hardware.base import MissingDependency
 
 try:
-    import can
+    import can as can  # re-exported: the backend and the simulated Talon use frames.can
 except ImportError as exc:  # pragma: no cover - exercised only without python-can
     raise MissingDependency(
         "the talon-srx light backend needs python-can: pip install python-can"
     ) from exc
 try:
     import cantools
+    from cantools.database.can import Database as DbcDatabase
+    from cantools.database.can import Message as DbcMessage
 except ImportError as exc:  # pragma: no cover - exercised only without cantools
     raise MissingDependency(
         "the talon-srx light backend needs cantools: pip install cantools"
     ) from exc
 
 DBC_PATH = Path(__file__).with_name("talon_srx.dbc")
-DATABASE = cantools.database.load_file(str(DBC_PATH))
+_database = cantools.database.load_file(str(DBC_PATH))
+if not isinstance(_database, DbcDatabase):  # a .dbc always loads as a CAN database
+    raise TypeError(f"{DBC_PATH.name} did not load as a CAN database")
+DATABASE: DbcDatabase = _database
 
 DEMAND_FULL_SCALE = 1023
 DEVICE_ID_MASK = 0x3F
@@ -83,9 +89,18 @@ CONTROL_3 = DATABASE.get_message_by_name("Control_3")
 STATUS_1 = DATABASE.get_message_by_name("Status_1")
 STATUS_2 = DATABASE.get_message_by_name("Status_2")
 STATUS_4 = DATABASE.get_message_by_name("Status_4")
+
+
+def _maximum(message: DbcMessage, signal: str) -> float:
+    value = message.get_signal_by_name(signal).maximum
+    if value is None:
+        raise ValueError(f"{DBC_PATH.name}: {message.name}.{signal} has no maximum")
+    return value
+
+
 ENABLE_FRAME_ID: int = ENABLE.frame_id
-BUS_VOLTAGE_MAX_V: float = STATUS_4.get_signal_by_name("BusVoltage").maximum
-TEMPERATURE_MAX_C: float = STATUS_4.get_signal_by_name("Temperature").maximum
+BUS_VOLTAGE_MAX_V: float = _maximum(STATUS_4, "BusVoltage")
+TEMPERATURE_MAX_C: float = _maximum(STATUS_4, "Temperature")
 
 _DEVICE_FRAMES = {m.frame_id: m for m in (CONTROL_3, STATUS_1, STATUS_2, STATUS_4)}
 STATUS_FAULTS = {
@@ -128,7 +143,7 @@ def demand_to_duty(demand: int) -> float:
     return max(-1.0, min(1.0, demand / DEMAND_FULL_SCALE))
 
 
-def _encode(message: Any, values: dict[str, float]) -> bytes:
+def _encode(message: DbcMessage, values: Mapping[str, float]) -> bytes:
     """Encode with every signal present, clipped into its DBC range (a real ADC saturates too)."""
     data = {}
     for signal in message.signals:
@@ -142,7 +157,8 @@ def _encode(message: Any, values: dict[str, float]) -> bytes:
     return message.encode(data)
 
 
-def _message(frame: Any, device_id: int | None, values: dict[str, float]) -> can.Message:
+def _message(frame: DbcMessage, device_id: int | None, values: Mapping[str, float]
+             ) -> can.Message:
     arbitration_id = frame.frame_id if device_id is None else frame.frame_id | device_id
     return can.Message(
         arbitration_id=arbitration_id, is_extended_id=True, data=_encode(frame, values)
@@ -187,17 +203,25 @@ def status_messages(
     ]
 
 
+def _signals(frame: DbcMessage, data: bytes) -> dict[str, Any]:
+    """The decoded signal values of a (non-container) frame, choices as raw numbers."""
+    signals = frame.decode(data, decode_choices=False)
+    if not isinstance(signals, dict):  # only container frames decode to a list of frames
+        raise TypeError(f"{frame.name} decoded to {type(signals).__name__}, not signals")
+    return dict(signals)
+
+
 def decode(msg: can.Message) -> Decoded | None:
     """Decode a Talon frame described in the DBC; None for any other frame on the bus."""
     if not msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
         return None
     if msg.arbitration_id == ENABLE_FRAME_ID:
-        return Decoded("Enable", None, dict(ENABLE.decode(bytes(msg.data), decode_choices=False)))
+        return Decoded("Enable", None, _signals(ENABLE, bytes(msg.data)))
     frame = _DEVICE_FRAMES.get(msg.arbitration_id & ~DEVICE_ID_MASK)
     if frame is None or len(msg.data) < frame.length:
         return None
-    signals = frame.decode(bytes(msg.data[: frame.length]), decode_choices=False)
-    return Decoded(frame.name, msg.arbitration_id & DEVICE_ID_MASK, dict(signals))
+    signals = _signals(frame, bytes(msg.data[: frame.length]))
+    return Decoded(frame.name, msg.arbitration_id & DEVICE_ID_MASK, signals)
 
 
 def faults_of(status_1: dict[str, Any]) -> list[str]:

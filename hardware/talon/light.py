@@ -209,7 +209,8 @@ class TalonSrxLight(Light):
         p = self.params
         try:
             return can.Bus(
-                interface=p.interface, channel=p.channel, bitrate=p.bitrate, **p.bus_options
+                interface=p.interface, channel=p.channel, bitrate=p.bitrate,
+                **p.bus_options,  # type: ignore[arg-type]  # python-can's Bus(**kwargs)
             )
         except Exception as exc:  # python-can raises several types (CanError, OSError, ValueError)
             raise LightError(
