@@ -1,11 +1,14 @@
 """The operator dashboard: a viser server on 127.0.0.1, fed by the service's telemetry hub.
 
-The hub's subscriber only marks what changed (it runs on the supervisor's reader thread); one
-dashboard thread pushes thumbnails at ``thumb_hz`` and plots, status, the GP fit and the 3D
-view at ``plot_hz`` from the hub's buffers. The worker never knows the dashboard exists: nothing
-here blocks the hub, and a slow browser only delays this thread. Controls go through
-``Service.set_state``; ``Service.on_control_change`` brings every change (REST included) back
-to every open dashboard.
+The dashboard and its panels see the service only through an
+:class:`~lightwell.backend.operator_view.OperatorView` (snapshots of what they show, the few
+things they do). Its telemetry subscriber only marks what changed (it runs on the supervisor's
+reader thread); one dashboard thread pushes thumbnails at ``thumb_hz`` and plots, status, the
+GP fit and the 3D view at ``plot_hz`` from snapshots of the hub's buffers. The worker never knows
+the dashboard exists: nothing here blocks the hub, and a slow browser only delays this thread.
+Controls go through ``OperatorView.set_state`` (the service's, as REST);
+``OperatorView.on_control_change`` brings every change (REST included) back to every open
+dashboard.
 
 viser has no authentication and lets any client ask for a public share URL: the dashboard
 binds to loopback, hides the share button and unregisters viser's share handlers; the API
@@ -25,8 +28,7 @@ import viser
 from viser import _messages as viser_messages
 
 from lightwell.backend.control_state import ControlState
-from lightwell.backend.rig_geometry import rig_geometry
-from lightwell.backend.service import RUN_SHUTDOWN_EVENT, Service
+from lightwell.backend.operator_view import RUN_SHUTDOWN_EVENT, OperatorView
 from lightwell.backend.telemetry import Event, Telemetry, Thumbnail
 from lightwell.controllers import registry
 from lightwell.controllers.bracketing import BracketingParams
@@ -56,9 +58,9 @@ def disable_share_url(server: viser.ViserServer) -> None:
 
 
 class Dashboard:
-    def __init__(self, service: Service, host: str = "127.0.0.1", port: int = 0, *,
+    def __init__(self, view: OperatorView, host: str = "127.0.0.1", port: int = 0, *,
                  thumb_hz: float = 20.0, plot_hz: float = 5.0) -> None:
-        self.service = service
+        self.view = view
         self.host, self._requested_port = host, port
         self.thumb_period_s, self.plot_period_s = 1.0 / thumb_hz, 1.0 / plot_hz
         self.server: viser.ViserServer | None = None
@@ -94,8 +96,8 @@ class Dashboard:
                                    dark_mode=False, show_logo=False)
         self.server = server
         self._build(server)
-        self._unsubscribe.append(self.service.hub.subscribe(self._on_telemetry))
-        self._unsubscribe.append(self.service.on_control_change(self._on_control))
+        self._unsubscribe.append(self.view.subscribe(self._on_telemetry))
+        self._unsubscribe.append(self.view.on_control_change(self._on_control))
         self._thread = threading.Thread(target=self._run, name="dashboard", daemon=True)
         self._thread.start()
         return self
@@ -120,7 +122,7 @@ class Dashboard:
         220 px (the panel then scrolls sideways): two columns fit down to 768 px wide, three
         would not. Under 576 px viser stacks every panel in one bottom sheet, where panels start
         collapsed (drawn 0×0): each is expanded here."""
-        cams = self.service.rig.camera_ids
+        cams = self.view.camera_ids
         cameras = server.gui.add_panel(order=1)
         with cameras.add_tab("Cameras", viser.Icon.CAMERA):
             self.thumbnails = ThumbnailPanel(server, cams)
@@ -139,12 +141,12 @@ class Dashboard:
             panel.expand()
         tabs = server.gui.add_tab_group()
         with tabs.add_tab("Control", viser.Icon.ADJUSTMENTS):
-            self.controls = ControlsPanel(server, self.service, self.notify)
-            self.status = StatusPanel(server, self.service)
+            self.controls = ControlsPanel(server, self.view, self.notify)
+            self.status = StatusPanel(server, self.view)
         with tabs.add_tab("Runs", viser.Icon.DATABASE):
-            self.runs = RunsPanel(server, self.service, self.notify)
+            self.runs = RunsPanel(server, self.view, self.notify)
         with tabs.add_tab("3D", viser.Icon.CUBE):
-            self.scene3d = Scene3dPanel(server, rig_geometry(self.service.rig))
+            self.scene3d = Scene3dPanel(server, self.view.rig_geometry())
 
     def exposure_plan(self, state: ControlState) -> ExposurePlan | None:
         """The plan bracketing splits exposure values with (the rig's limits, its stages)."""
@@ -152,7 +154,7 @@ class Dashboard:
             params = registry.get("bracketing").Params(**state.mode_params("bracketing"))
             if not isinstance(params, BracketingParams):  # a "bracketing" without stages
                 return None
-            return ExposurePlan(limits=self.service.rig.limits, stages=params.stages)
+            return ExposurePlan(limits=self.view.limits, stages=params.stages)
         except ValueError:
             return None
 
@@ -196,12 +198,12 @@ class Dashboard:
             self._stop.wait(max(0.0, self.thumb_period_s - (time.monotonic() - started)))
 
     def _tick(self, plots_due: bool) -> None:
-        hub, state = self.service.hub, self.service.state
-        online = dict(hub.status.cameras_online) if hub.status else {}
+        view, state = self.view, self.view.state
+        online = view.cameras_online()
         if self._control_dirty.is_set():
             self._control_dirty.clear()
             self.controls.show(state)
-        thumbs = dict(hub.thumbnails)  # one snapshot: both image panels show the same frames
+        thumbs = view.thumbnails()  # one snapshot: both image panels show the same frames
         if self._thumbs_dirty.is_set() or plots_due:
             self._thumbs_dirty.clear()
             self.thumbnails.update(thumbs, online, state.masters)
@@ -217,10 +219,11 @@ class Dashboard:
             self._runs_dirty.clear()
             self.runs.refresh()
         self.thumbnails.update_captions(thumbs, online, state.masters)
-        self.curves.update(hub, state.target_brightness)
+        self.curves.update({c: view.camera_history(c) for c in self.curves.camera_ids},
+                           view.light_history(), state.target_brightness)
         self.scene3d.update(thumbs, online, state.masters)
         if state.mode == "bracketing":
-            self.gp.update(hub.diagnostics, self.exposure_plan(state))
+            self.gp.update(view.diagnostics(), self.exposure_plan(state))
         else:
             self.gp.update(None)
-        self.status.update(list(hub.events))
+        self.status.update(view.events())

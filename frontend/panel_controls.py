@@ -1,8 +1,9 @@
-"""Operator controls. Every change goes through ``Service.set_state`` — the same path as REST —
-and every change from any source (REST, another dashboard) is reflected back by :meth:`show`.
+"""Operator controls. Every change goes through ``OperatorView.set_state`` (the service's
+``set_state``, the same path as REST) — and every change from any source (REST, another
+dashboard) is reflected back by :meth:`show`.
 
 Units at this boundary: the exposure input is in ms and duty in % (the service keeps µs and
-0..1); the manual inputs' bounds are the rig's operating limits (``service.rig.limits``), which
+0..1); the manual inputs' bounds are the rig's operating limits (``OperatorView.limits``), which
 the service enforces too. A control that does nothing in the current mode is disabled, with a
 one-line reason under it.
 
@@ -18,7 +19,7 @@ from typing import Any
 import viser
 
 from lightwell.backend.control_state import ControlState
-from lightwell.backend.service import Service
+from lightwell.backend.operator_view import OperatorView
 from lightwell.controllers import registry
 from lightwell.frontend._common import PERCENT, US_PER_MS, set_value
 
@@ -44,10 +45,10 @@ VIGNETTE_MODE_REASON = "*Used only with vignette correction on.*"
 
 
 class ControlsPanel:
-    def __init__(self, server: viser.ViserServer, service: Service,
+    def __init__(self, server: viser.ViserServer, view: OperatorView,
                  notify: Callable[[viser.ClientHandle | None, str, str], None]) -> None:
-        self.service, self.notify = service, notify
-        gui, st, lim = server.gui, service.state, service.rig.limits
+        self.view, self.notify = view, notify
+        gui, st, lim = server.gui, view.state, view.limits
         self.mode = gui.add_dropdown("Mode", tuple(registry.names()), initial_value=st.mode)
         self.target = gui.add_slider("Target B", min=1, max=254, step=1,
                                      initial_value=st.target_brightness,
@@ -58,7 +59,7 @@ class ControlsPanel:
                                        hint="How a frame's brightness B is measured: the mean "
                                             "or the median of its pixel values")
         self.masters = {c: gui.add_checkbox(f"Master {c}", c in st.masters)
-                        for c in service.rig.camera_ids}
+                        for c in view.camera_ids}
         self.vignette = gui.add_checkbox("Vignette correction", st.vignette_enabled)
         self.vignette_mode = gui.add_dropdown("Vignette mode", ("exact", "paper"),
                                               initial_value=st.vignette_mode)
@@ -110,10 +111,10 @@ class ControlsPanel:
             if event.client is None:  # our own assignment in show(), not an operator
                 return
             try:
-                self.service.set_state(make(event.target.value), params_for=params_for)
+                self.view.set_state(make(event.target.value), params_for=params_for)
             except ValueError as exc:
                 self.notify(event.client, "Rejected", str(exc))
-                self.show(self.service.state)
+                self.show(self.view.state)
 
     def show(self, st: ControlState) -> None:
         """Make every control show ``st`` (called after any change, from any source)."""

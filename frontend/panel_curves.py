@@ -8,12 +8,11 @@ array); bracketing's non-standard frames are left out of the brightness and expo
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import viser
 
-from lightwell.backend.hub import TelemetryHub
 from lightwell.backend.telemetry import CameraSample, LightSample
 from lightwell.frontend._common import (
     NO_LEGEND,
@@ -75,10 +74,13 @@ class CurvesPanel:
             legend=NO_LEGEND, padding=PADDING)
         self.light_legend = gui.add_html(WAITING)
 
-    def update(self, hub: TelemetryHub, target: float) -> None:
-        histories = {c: [s for s in hub.snapshot_history(c) if s.standard]
+    def update(self, camera_history: Mapping[str, Sequence[CameraSample]],
+               light_history: Sequence[LightSample], target: float) -> None:
+        """Redraw from the recent samples per camera and of the light (oldest first; a camera
+        missing from ``camera_history`` has none) and the target B."""
+        histories = {c: [s for s in camera_history.get(c, ()) if s.standard]
                      for c in self.camera_ids}
-        lights = list(hub.light_history)
+        lights = list(light_history)
         stamps = [h[-1].t_s for h in histories.values() if h] + ([lights[-1].t_s] if lights else [])
         if not stamps:
             return

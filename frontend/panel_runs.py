@@ -13,11 +13,10 @@ from datetime import datetime
 
 import numpy as np
 import viser
-from sqlalchemy import Engine
 from viser import uplot
 
 from lightwell.backend import storage
-from lightwell.backend.service import RUN_SHUTDOWN_EVENT, Service
+from lightwell.backend.operator_view import OperatorView
 from lightwell.frontend._common import (
     NO_LEGEND,
     PADDING,
@@ -80,12 +79,6 @@ def runs_markdown(runs: Sequence[storage.Run], shutdown_ids: Collection[int] = (
     return "\n".join(rows)
 
 
-def shutdown_run_ids(engine: Engine, limit: int) -> set[int]:
-    """Runs the service ended on its way down (their ``run-shutdown`` events)."""
-    rows = storage.events(engine, kind=RUN_SHUTDOWN_EVENT, limit=limit)
-    return {int(r["run_id"]) for r in rows if r.get("run_id") is not None}
-
-
 Arrays = tuple[np.ndarray, ...]
 
 
@@ -109,10 +102,10 @@ def review_arrays(camera_rows: list[dict], light_rows: list[dict],
 
 
 class RunsPanel:
-    def __init__(self, server: viser.ViserServer, service: Service,
+    def __init__(self, server: viser.ViserServer, view: OperatorView,
                  notify: Callable[[viser.ClientHandle | None, str, str], None]) -> None:
-        self.service, self.notify = service, notify
-        gui, cams = server.gui, service.rig.camera_ids
+        self.view, self.notify = view, notify
+        gui, cams = server.gui, view.camera_ids
         self._labels: dict[str, int] = {}  # review list entry -> run id
         self.name = gui.add_text("Run name", "run")
         self.start = gui.add_button("Start run", color="green")
@@ -149,22 +142,21 @@ class RunsPanel:
 
     def _start(self, event: viser.GuiEvent) -> None:
         try:
-            self.service.start_run(self.name.value.strip() or "run")
+            self.view.start_run(self.name.value.strip() or "run")
         except (ValueError, storage.StorageError) as exc:
             self.notify(event.client, "Run not started", str(exc))
         # (the run-start event has every dashboard refresh its list)
 
     def _stop(self, event: viser.GuiEvent) -> None:
         try:
-            self.service.stop_run()
+            self.view.stop_run()
         except (ValueError, storage.StorageError) as exc:
             self.notify(event.client, "Run not stopped", str(exc))
 
     def refresh(self) -> None:
         """Re-read the recent runs (on start-up and on run start/stop events)."""
-        engine = self.service.engine
-        runs = storage.list_runs(engine, limit=RECENT)
-        self.recent.content = runs_markdown(runs, shutdown_run_ids(engine, 10 * RECENT))
+        runs = self.view.recent_runs(RECENT)
+        self.recent.content = runs_markdown(runs, self.view.shutdown_run_ids(10 * RECENT))
         self._labels = {run_label(r): int(r.id) for r in runs if r.id is not None}
         options = tuple(self._labels) or (NO_RUN,)
         if tuple(self.pick.options) != options:
@@ -179,14 +171,13 @@ class RunsPanel:
 
     def review(self, run_id: int) -> None:
         """Show run ``run_id``'s stored curves."""
-        engine = self.service.engine
-        cam_rows = storage.samples(engine, "camera", run_id=run_id, limit=REVIEW_LIMIT)
-        light_rows = storage.samples(engine, "light", run_id=run_id, limit=REVIEW_LIMIT)
-        cams = self.service.rig.camera_ids
+        cam_rows = self.view.run_samples(run_id, "camera", REVIEW_LIMIT)
+        light_rows = self.view.run_samples(run_id, "light", REVIEW_LIMIT)
+        cams = self.view.camera_ids
         brightness, light = review_arrays(cam_rows, light_rows, cams)
         self.review_b.data = brightness
         self.review_l.data = light
-        run = storage.get_run(engine, run_id)
+        run = self.view.run(run_id)
         name = f"**{md_text(run.name)}** #{run_id}" if run is not None else f"run #{run_id}"
         self.review_info.content = (f"{name}: {len(cam_rows)} camera samples, "
                                     f"{len(light_rows)} light samples; legends: last values")

@@ -7,7 +7,8 @@ from collections.abc import Iterable
 
 import viser
 
-from lightwell.backend.service import Service
+from lightwell.backend.operator_view import OperatorView
+from lightwell.backend.status import ServiceStatus
 from lightwell.backend.telemetry import Event, LoopStatus
 from lightwell.frontend.markup import md_text
 from lightwell.frontend.motion_text import motion_markdown
@@ -16,8 +17,11 @@ EVENTS_SHOWN = 12
 _ICON = {"info": "", "warning": "**WARNING**", "error": "**ERROR**"}
 
 
-def status_markdown(service: Service, status: LoopStatus | None) -> str:
-    cams = service.rig.camera_ids
+def status_markdown(service: ServiceStatus, status: LoopStatus | None) -> str:
+    """The worker, mode, loop, light, motion and run lines, and the camera table: ``service``
+    (the service's status) names the cameras and the worker, ``status`` (the loop's latest
+    heartbeat, None before the first) says how each camera does."""
+    cams = list(service.cameras)
     rows = ["| camera | state |", "|---|---|"]
     for cam in cams:
         if status is None:
@@ -29,11 +33,11 @@ def status_markdown(service: Service, status: LoopStatus | None) -> str:
         else:
             state = "*searching*"
         rows.append(f"| {md_text(cam)} | {state} |")
-    sup = service.supervisor
+    worker = service.worker
     fault = status.light_fault if status else None
     lines = [
-        f"**Worker** {md_text(sup.worker_state)} (restarts {sup.restarts})",
-        f"**Mode** {md_text(service.state.mode)} · **cycle** {status.cycle if status else 0}"
+        f"**Worker** {md_text(worker.state)} (restarts {worker.restarts})",
+        f"**Mode** {md_text(service.mode)} · **cycle** {status.cycle if status else 0}"
         + (f" · {status.cycle_ms:.1f} ms · missed {status.missed_cycles}" if status else ""),
         f"**Light** {'**FAULT** ' + md_text(fault) if fault else 'ok'}",
         motion_markdown(status.motion if status else None),
@@ -56,13 +60,13 @@ def events_markdown(events: Iterable[Event]) -> str:
 
 
 class StatusPanel:
-    def __init__(self, server: viser.ViserServer, service: Service) -> None:
-        self.service = service
+    def __init__(self, server: viser.ViserServer, view: OperatorView) -> None:
+        self.view = view
         self.status = server.gui.add_markdown("*waiting for the worker…*")
         with server.gui.add_folder("Events"):
             self.events = server.gui.add_markdown("*no events yet*")
 
     def update(self, events: Iterable[Event]) -> None:
         # (viser sends a property only when its value changes)
-        self.status.content = status_markdown(self.service, self.service.hub.status)
+        self.status.content = status_markdown(self.view.status(), self.view.loop_status())
         self.events.content = events_markdown(events)

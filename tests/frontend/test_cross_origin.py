@@ -49,9 +49,10 @@ def open_service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
 def served_open(open_service: Service) -> Iterator[ServedApp]:
     from lightwell.backend.api.app import create_app
     from lightwell.backend.api.relay import mount_dashboard_relay
+    from lightwell.backend.operator_view import OperatorView
     from lightwell.frontend.dashboard import Dashboard
 
-    dash = Dashboard(open_service).start()
+    dash = Dashboard(OperatorView(open_service)).start()
     app = create_app(open_service, close_service=False)
     mount_dashboard_relay(app, dash.port, None, relay_secret=dash.relay_secret)
     srv = ServedApp(app)

@@ -15,6 +15,7 @@ import viser
 
 from lightwell.backend import storage
 from lightwell.backend.hub import TelemetryHub
+from lightwell.backend.operator_view import OperatorView
 from lightwell.backend.rig import default_rig
 from lightwell.backend.service import Service
 from lightwell.backend.settings import Settings
@@ -26,6 +27,7 @@ from lightwell.frontend.panel_controls import ControlsPanel
 from lightwell.frontend.panel_curves import CurvesPanel
 from lightwell.frontend.panel_gp import _levels, chosen_markdown, fit_arrays, fit_series
 from lightwell.frontend.panel_runs import RunsPanel, review_arrays, runs_markdown
+from lightwell.frontend.panel_status import status_markdown
 from lightwell.frontend.panel_thumbnails import GAP, ThumbnailPanel, captions_markdown, card
 
 
@@ -97,7 +99,8 @@ def test_curves_legends_show_current_values(server: viser.ViserServer) -> None:
     hub.publish([CameraSample(10.0 + i, camera_id=c, brightness=60.0 + i, exposure_us=4500.0,
                               gain_db=2.5 + i) for i in range(3) for c in ("cam0", "cam1")]
                 + [LightSample(12.0, duty=0.25, power_w=31.25)])
-    panel.update(hub, 70.0)
+    panel.update({c: hub.snapshot_history(c) for c in ("cam0", "cam1")},
+                 list(hub.light_history), 70.0)
     assert "cam0 <b>62.0</b>" in panel.brightness_legend.content
     assert "target <b>70</b>" in panel.brightness_legend.content
     assert "cam1 <b>4.50 ms</b>" in panel.exposure_legend.content
@@ -163,10 +166,31 @@ def quiet_service(tmp_path: Path) -> Iterator[Service]:
     svc.close()
 
 
+def test_operator_view_hands_out_snapshots(quiet_service: Service) -> None:
+    view = OperatorView(quiet_service)
+    assert view.camera_ids == quiet_service.rig.camera_ids
+    view.camera_ids.append("cam-x")
+    view.limits.exposure_max_us = 1.0
+    view.state.masters.append("cam-x")
+    assert "cam-x" not in quiet_service.rig.camera_ids
+    assert quiet_service.rig.limits.exposure_max_us != 1.0
+    assert "cam-x" not in quiet_service.state.masters
+    quiet_service.hub.publish([_thumb(), LightSample(1.0, duty=0.5)])
+    view.thumbnails().clear()
+    view.light_history().clear()
+    assert "cam0" in quiet_service.hub.thumbnails and len(quiet_service.hub.light_history) == 1
+    assert view.loop_status() is None and view.cameras_online() == {}
+    assert view.set_state({"target_brightness": 90.0}).target_brightness == 90.0
+    assert quiet_service.state.target_brightness == 90.0
+    text = status_markdown(view.status(), view.loop_status())
+    assert f"| {md_text(view.camera_ids[0])} | — |" in text  # no heartbeat yet
+    assert "**Run** —" in text and "(restarts 0)" in text
+
+
 def test_controls_units_bounds_and_reasons(server: viser.ViserServer,
                                            quiet_service: Service) -> None:
     lim = quiet_service.rig.limits
-    panel = ControlsPanel(server, quiet_service, lambda *_: None)
+    panel = ControlsPanel(server, OperatorView(quiet_service), lambda *_: None)
     assert panel.exposure.min == pytest.approx(lim.exposure_min_us / 1000)
     assert panel.exposure.max == pytest.approx(lim.exposure_max_us / 1000)
     assert (panel.gain.min, panel.gain.max) == (lim.gain_min_db, lim.gain_max_db)
@@ -215,7 +239,7 @@ def test_runs_listed_by_name_time_and_ending(tmp_path: Path, server: viser.Viser
     try:
         runs = {r.name: r for r in storage.list_runs(again.engine)}
         assert runs["left-running"].status == "completed"  # the database's word for both
-        panel = RunsPanel(server, again, lambda *_: None)
+        panel = RunsPanel(server, OperatorView(again), lambda *_: None)
         table = panel.recent.content
         row = {line.split("|")[1].strip(): line for line in table.splitlines()[2:]}
 

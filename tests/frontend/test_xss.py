@@ -51,9 +51,10 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
 @pytest.fixture(scope="module")
 def dashboard(service: Service) -> Any:
+    from lightwell.backend.operator_view import OperatorView
     from lightwell.frontend.dashboard import Dashboard
 
-    dash = Dashboard(service).start()
+    dash = Dashboard(OperatorView(service)).start()
     yield dash
     dash.stop()
 
