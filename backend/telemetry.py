@@ -8,8 +8,11 @@ the database stores every one.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
+
+from lightwell.controllers.types import Diagnostics as ControllerDiagnostics
 
 
 @dataclass
@@ -53,15 +56,37 @@ class LightSample(Telemetry):
     fault: str | None = None
 
 
-@dataclass
+@dataclass(init=False)
 class Diagnostics(Telemetry):
+    """A controller's diagnostics: ``model`` is its typed model (``Decision.diagnostics``, one
+    of the controllers' ``Controller.Diagnostics``), which crosses the worker's queue pickled and
+    whose fields readers use (the GP panel, the evaluation). ``data`` is its JSON form,
+    ``model.model_dump(mode="json")``, made when first read — in the API process, not in the
+    loop: what the database stores and the telemetry WebSocket sends. A message made with
+    ``data`` alone has no model."""
+
     topic: ClassVar[str] = "diagnostics"
     mode: str = ""
-    data: dict[str, Any] = field(default_factory=dict)
+    model: ControllerDiagnostics | None = None
+
+    def __init__(self, t_s: float, mode: str = "", data: dict[str, Any] | None = None,
+                 model: ControllerDiagnostics | None = None) -> None:
+        self.t_s, self.mode, self.model = t_s, mode, model
+        self._data = data
+
+    @property
+    def data(self) -> dict[str, Any]:
+        if self._data is None:
+            self._data = self.model.model_dump(mode="json") if self.model is not None else {}
+        return self._data
 
     @property
     def key(self) -> tuple[str, str]:
         return (self.topic, self.mode)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"t_s": self.t_s, "mode": self.mode, "data": copy.deepcopy(self.data),
+                "topic": self.topic}
 
 
 @dataclass

@@ -2,8 +2,10 @@
 
 Nothing in a controller sleeps, reads a clock or touches I/O; time arrives as an argument. Each
 controller class names a pydantic ``Params`` model that holds all its defaults and validates
-values set from a rig file or the API. Settings shared by every mode (cameras, masters, target,
-method, limits) live in :class:`ControlConfig`.
+values set from a rig file or the API, and a ``Diagnostics`` model (a subclass of
+:class:`~lightwell.controllers.types.Diagnostics`) for what its decisions tell besides the
+settings. Settings shared by every mode (cameras, masters, target, method, limits) live in
+:class:`ControlConfig`.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from lightwell.controllers import types
 from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
 from lightwell.controllers.types import CameraSettings, Decision, Observation
 
@@ -55,6 +58,8 @@ class Controller(ABC):
 
     name: ClassVar[str]
     Params: ClassVar[type[BaseModel]] = NoParams
+    #: the model of ``Decision.diagnostics`` (the base one, empty: the mode tells nothing more)
+    Diagnostics: ClassVar[type[types.Diagnostics]] = types.Diagnostics
     #: True for modes that drive brightness to the target (evaluation measures against it).
     seeks_target: ClassVar[bool] = False
 
@@ -65,7 +70,6 @@ class Controller(ABC):
         elif not isinstance(params, BaseModel):
             params = self.Params.model_validate(dict(params))
         self.params = params
-        self.diagnostics: dict[str, Any] = {}
 
     @abstractmethod
     def step(self, observations: Sequence[Observation], now_s: float) -> Decision:

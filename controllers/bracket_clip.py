@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 SeedKind = Literal["informative", "white", "black"]
 
@@ -56,7 +57,7 @@ class ClipRule:
             raise ValueError(f"max_saturated must be in [0, 1) or None, got {self.max_saturated}")
 
 
-def level_histogram(image: np.ndarray) -> np.ndarray:
+def level_histogram(image: np.ndarray) -> NDArray[np.float64]:
     """Counts of the 256 levels of a uint8 image (float64, for fractions)."""
     if image.dtype != np.uint8:
         raise ValueError(f"image must be uint8, got {image.dtype}")
@@ -77,7 +78,8 @@ def seed_kind(black: float, saturated: float, rule: ClipRule) -> SeedKind:
     return "white" if saturated >= black else "black"
 
 
-def saturated_after(hist: np.ndarray, luts: np.ndarray, rule: ClipRule) -> np.ndarray:
+def saturated_after(hist: NDArray[np.float64], luts: NDArray[np.uint8],
+                    rule: ClipRule) -> NDArray[np.float64]:
     """Saturated fraction of each synthetic image: the seed's level counts (``hist``) summed
     over the levels each table (Eq. 4) sends to ``high`` or above."""
     n = max(float(hist.sum()), 1.0)

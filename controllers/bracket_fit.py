@@ -19,11 +19,12 @@ even that one exceeds it). Without a rule every seed is used as the paper does.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import cv2
 import numpy as np
+from pydantic import Field
 
 from lightwell.controllers import gpr, metrics
 from lightwell.controllers.bracket_clip import (
@@ -37,6 +38,9 @@ from lightwell.controllers.bracket_clip import (
 )
 from lightwell.controllers.crf import ResponseCurve
 from lightwell.controllers.synthesis import synthesis_luts
+from lightwell.controllers.types import DiagnosticsPart
+
+FitRule = Literal["gp", "gp-capped", "below-seeds", "escape"]
 
 
 @dataclass
@@ -47,25 +51,21 @@ class Seed:
     real_only: bool = False  # a frame of an earlier bracket: its own sample, no synthesis
 
 
-@dataclass
-class Fit:
-    """The last fit, as the dashboard and the database read it."""
+class Fit(DiagnosticsPart):
+    """One fit: what :func:`fit_step` chose and why, as the GP panel, the evaluation's plots
+    and the database read it (``BracketingDiagnostics.fits``)."""
 
-    x: list[float] = field(default_factory=list)  # exposure values of the samples
-    y: list[float] = field(default_factory=list)  # normalised metric
-    sigma: list[float] = field(default_factory=list)
-    level: list[str] = field(default_factory=list)
-    grid: list[float] = field(default_factory=list)
-    mean: list[float] = field(default_factory=list)
-    std: list[float] = field(default_factory=list)
+    x: list[float] = Field(default_factory=list, description="exposure values of the samples")
+    y: list[float] = Field(default_factory=list, description="normalised metric")
+    sigma: list[float] = Field(default_factory=list)
+    level: list[str] = Field(default_factory=list, description="bracket level of each sample")
+    grid: list[float] = Field(default_factory=list, description="posterior grid, exposure value")
+    mean: list[float] = Field(default_factory=list)
+    std: list[float] = Field(default_factory=list)
     chosen_us: float = 0.0
-    metric_scale: float = 1.0
-    saturated: list[float] = field(default_factory=list)  # predicted, per sample
-    seed_kinds: list[str] = field(default_factory=list)  # per seed: informative, white, black
-    rule: str = "gp"  # gp | gp-capped (saturation cap) | below-seeds | escape
-
-    def as_dict(self) -> dict[str, object]:
-        return dict(self.__dict__)
+    seed_kinds: list[SeedKind] = Field(default_factory=list, description="per seed")
+    rule: FitRule = Field("gp", description="gp-capped: the saturation cap; below-seeds, "
+                          "escape: no fit (bracket_clip)")
 
 
 def synthetic_exposures(e_seed: float, mu: float, n: int) -> np.ndarray:
@@ -146,7 +146,7 @@ def fit_step(
     s2 = np.concatenate(sig2)
     sat = np.concatenate(sats)
     fit = Fit(x=x.tolist(), y=y.tolist(), sigma=np.sqrt(s2).tolist(), level=levels,
-              metric_scale=scale, saturated=sat.tolist(), seed_kinds=list(kinds))
+              seed_kinds=list(kinds))
     if clip is not None and "informative" not in kinds:  # nothing to fit: move past the seeds
         fit.chosen_us = _clamp(escape_exposure(seed_e, kinds, mu), e_min_us, e_max_us)
         fit.rule = "escape"

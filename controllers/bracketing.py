@@ -60,7 +60,7 @@ from lightwell.controllers.exposure import MAX_STAGES, ExposurePlan, Stage
 from lightwell.controllers.gpr import GPParams
 from lightwell.controllers.registry import register
 from lightwell.controllers.synthesis import synthesis_luts
-from lightwell.controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.types import CameraSettings, Decision, Diagnostics, Observation
 
 Level8 = Annotated[int, Field(ge=0, le=255)]  # an 8-bit pixel level
 
@@ -139,6 +139,13 @@ class BracketingParams(BaseModel):
         return value
 
 
+class BracketingDiagnostics(Diagnostics):
+    e_std_us: dict[str, float] = Field(
+        default_factory=dict, description="each camera's standard exposure value e_std")
+    fits: dict[str, Fit] = Field(
+        default_factory=dict, description="the last GP fit of each camera, or of 'shared'")
+
+
 class _CameraState:
     def __init__(self, e_std: float) -> None:
         self.e_std = e_std
@@ -175,6 +182,7 @@ class BracketingController(Controller):
     name = "bracketing"
     Params = BracketingParams
     params: BracketingParams
+    Diagnostics = BracketingDiagnostics
 
     def __init__(self, config: ControlConfig, params: BracketingParams | None = None):
         super().__init__(config, params)
@@ -182,6 +190,7 @@ class BracketingController(Controller):
         self._duty = 0.0
         self._curve = self._make_curve()
         self.last_fit: dict[str, Fit] = {}
+        self.diagnostics = BracketingDiagnostics()  # the last step's
 
     def _make_curve(self) -> ResponseCurve:
         p = self.params
@@ -260,21 +269,19 @@ class BracketingController(Controller):
         # command the next frame of each camera's pattern
         plan = self._plan()
         for cam_id in cfg.cameras:
-            state = self._states.get(cam_id)  # every observed camera has one by now
-            if state is None:
+            known = self._states.get(cam_id)  # every observed camera has one by now
+            if known is None:
                 continue
-            level = pattern[state.phase % len(pattern)]
-            state.phase += 1
-            settings = plan.split(level_exposure(level, state.e_std, mu))
-            state.tracker.commanded(level, settings.exposure_value_us, state.generation)
+            level = pattern[known.phase % len(pattern)]
+            known.phase += 1
+            settings = plan.split(level_exposure(level, known.e_std, mu))
+            known.tracker.commanded(level, settings.exposure_value_us, known.generation)
             decision.settings[cam_id] = settings
-        decision.diagnostics = {
-            "e_std_us": {c: s.e_std for c, s in self._states.items()},
-            "fits": {c: f.as_dict() for c, f in self.last_fit.items()},
-        }
+        self.diagnostics = BracketingDiagnostics(
+            e_std_us={c: s.e_std for c, s in self._states.items()}, fits=dict(self.last_fit))
+        decision.diagnostics = self.diagnostics
         if cfg.has_light:
             decision.duty = self._duty
-        self.diagnostics = decision.diagnostics
         return decision
 
     def _scene_changed(self, previous: Seed | None, seed: Seed) -> bool:

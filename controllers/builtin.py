@@ -47,5 +47,4 @@ class BuiltinMeanController(Controller):
             step = max(-prm.max_step_stops, min(prm.max_step_stops, prm.gain * error_stops))
             decision.settings[o.camera_id] = plan.split(o.settings.exposure_value_us * 2.0**step)
             decision.publish[o.camera_id] = True
-            decision.diagnostics[o.camera_id] = {"brightness": x, "error_stops": error_stops}
         return decision

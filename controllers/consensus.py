@@ -66,7 +66,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Self
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -76,9 +76,15 @@ from lightwell.controllers.actuation import LagEstimator
 from lightwell.controllers.base import ControlConfig, Controller
 from lightwell.controllers.exposure import MAX_STAGES, ExposurePlan, Stage, exposure_value_us
 from lightwell.controllers.light_model import LightModel
-from lightwell.controllers.pid import PIDGains, WindowedPID
+from lightwell.controllers.pid import PIDComponents, PIDGains, WindowedPID
 from lightwell.controllers.registry import register
-from lightwell.controllers.types import CameraSettings, Decision, Observation
+from lightwell.controllers.types import (
+    CameraSettings,
+    Decision,
+    Diagnostics,
+    DiagnosticsPart,
+    Observation,
+)
 
 Priority = Literal["exposure-gain-light", "exposure-light-gain"]
 EXPOSURE_LAG_PRIOR = 2  # cycles from settings sent to the frame showing them (seed 001: 2)
@@ -161,6 +167,50 @@ class ConsensusParams(BaseModel):
         6.0, gt=0.5, le=60, description="frames each camera's light model is fitted on")
 
 
+class PIDDiagnostics(DiagnosticsPart):
+    """The components of one PID's last update (Eq. 5)."""
+
+    p: float
+    i: float
+    d: float
+
+    @classmethod
+    def of(cls, components: PIDComponents) -> Self:
+        return cls(p=components.p, i=components.i, d=components.d)
+
+
+class LightMasterDiagnostics(PIDDiagnostics):
+    """A master's light PID and its weight w_j in the duty (Algorithm 1, line 15)."""
+
+    weight: float = Field(0.0, description="Eq. 7's weight, renormalised over the masters the "
+                          "LED can bring to T (0: left out); with light_combine 'max' the "
+                          "weights are computed all the same")
+
+
+class LightDiagnostics(DiagnosticsPart):
+    masters: dict[str, LightMasterDiagnostics] = Field(default_factory=dict)
+    out_of_reach: list[str] = Field(default_factory=list, description="masters the LED cannot "
+                                    "bring to T (light_authority), sorted")
+
+
+class TimingDiagnostics(DiagnosticsPart):
+    """Cycles from a command to the frame that shows it, measured (align_light)."""
+
+    exposure_lag: int
+    light_lag: int
+
+
+class ConsensusDiagnostics(Diagnostics):
+    exposure: dict[str, PIDDiagnostics] = Field(
+        default_factory=dict, description="the exposure PID of each camera, or of 'shared'")
+    light: LightDiagnostics | None = None  # None: no light on the rig, or no frame this step
+    timing: TimingDiagnostics | None = None
+
+    def camera_weight(self, camera_id: str) -> float | None:
+        master = self.light.masters.get(camera_id) if self.light is not None else None
+        return master.weight if master is not None else None
+
+
 @register
 class ConsensusController(Controller):
     """Seed 000's multi-camera consensus auto-adjustment with adaptive light."""
@@ -169,6 +219,7 @@ class ConsensusController(Controller):
     seeks_target = True
     Params = ConsensusParams
     params: ConsensusParams
+    Diagnostics = ConsensusDiagnostics
 
     def __init__(self, config: ControlConfig, params: ConsensusParams | None = None):
         super().__init__(config, params)
@@ -280,11 +331,7 @@ class ConsensusController(Controller):
                     self._model(cam_id).add(o.time_s, st.x, st.e_us, st.duty)
         masters = [c for c in cfg.master_ids if c in obs] or list(obs)
         duty_obs = float(np.median([stats[c].duty for c in masters])) if obs else self._duty
-        diag: dict[str, object] = {
-            "cameras": {c: {"brightness": st.x, "quality": st.quality}
-                        for c, st in stats.items()},
-            "masters_present": masters,
-        }
+        diag = ConsensusDiagnostics()
         decision = Decision(publish={c: True for c in obs}, diagnostics=diag)
         if not obs:
             decision.duty = self._duty if cfg.has_light else None
@@ -297,17 +344,16 @@ class ConsensusController(Controller):
                 if any(o.duty is not None for o in obs.values()) else None
             light_lag = self._light_lag.lag
             decided = self._light_step(masters, stats, now_s, diag)
-            decided = self._cautious(decided, stats, diag)
+            decided = self._cautious(decided, stats)
             decision.duty, future_duty = self._schedule_light(decided, light_lag)
             self._light_lag.cycle(shown, decision.duty)
-            diag["timing"] = {"exposure_lag": self._exposure_lag(),
-                              "light_lag": self._light_lag.lag, "held": len(self._pending)}
+            diag.timing = TimingDiagnostics(exposure_lag=self._exposure_lag(),
+                                            light_lag=self._light_lag.lag)
 
         cap_us = self._exposure_cap_us(duty_obs)
         groups = [("shared", masters, list(obs))] if prm.shared_settings else [
             (c, [c], [c]) for c in obs
         ]
-        exposure_diag = {}
         for key, members, targets in groups:
             x = float(np.mean([stats[c].x for c in members]))
             e_obs = float(np.median([stats[c].e_us for c in members]))
@@ -317,9 +363,7 @@ class ConsensusController(Controller):
             for c in targets:
                 decision.settings[c] = settings
                 self._settings[c] = settings
-            exposure_diag[key] = {"brightness": x, "exposure_value_us": new_e,
-                                  "light_ratio": ratio, **comp}
-        diag["exposure"] = exposure_diag
+            diag.exposure[key] = PIDDiagnostics.of(comp)
         for c, o in obs.items():
             lag = self._exposure_lags.get(c)
             if lag is None:
@@ -358,8 +402,7 @@ class ConsensusController(Controller):
         back = -hold  # that frame is lit by the duty sent `back` cycles ago
         return send, self._sent[-1 - back] if back < len(self._sent) else self._sent[0]
 
-    def _cautious(self, decided: float, stats: dict[str, _Stats],
-                  diag: dict[str, object]) -> float:
+    def _cautious(self, decided: float, stats: dict[str, _Stats]) -> float:
         """A duty step no larger than the cameras' light models can feed forward: while a
         camera's frames leave the ratio L(d_new)/L(d_frame) uncertain by more than
         ``max_ff_spread_stops`` (κ and the dead zone not yet told apart, just after start-up),
@@ -396,9 +439,7 @@ class ConsensusController(Controller):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if spread(start + mid * (decided - start)) \
                 <= prm.max_ff_spread_stops else (lo, mid)
-        duty = start + lo * (decided - start)
-        diag["light_cautious"] = {"decided": decided, "sent": duty}
-        return duty
+        return start + lo * (decided - start)
 
     def _light_ratio(self, members: list[str], stats: dict[str, _Stats],
                      future_duty: float | None) -> float:
@@ -419,7 +460,7 @@ class ConsensusController(Controller):
     def _exposure_step(
         self, key: str, x: float, e_obs_us: float, cap_us: float, now_s: float,
         light_ratio: float = 1.0,
-    ) -> tuple[float, dict[str, float]]:
+    ) -> tuple[float, PIDComponents]:
         """Eq. 5 on the error in stops; the exposure moves by u − log2(light_ratio): the PID's
         correction of the frame, less the change of light the next frames will get."""
         prm, lim = self.params, self.config.limits
@@ -435,9 +476,7 @@ class ConsensusController(Controller):
         pid.output_min = lo + ff_stops
         u = pid.update(error_stops, now_s, measurement=-error_stops)
         new_e = min(max(e_obs_us * 2.0 ** (u - ff_stops), lim.min_value_us), cap_us)
-        c = pid.components
-        return new_e, {"error_stops": error_stops, "p": c.p, "i": c.i, "d": c.d,
-                       "feedforward_stops": -ff_stops}
+        return new_e, pid.components
 
     # -- light (Algorithm 1, lines 11-15) -----------------------------------------------------
     def _light_step(
@@ -445,11 +484,13 @@ class ConsensusController(Controller):
         masters: list[str],
         stats: dict[str, _Stats],
         now_s: float,
-        diag: dict[str, object],
+        diag: ConsensusDiagnostics,
     ) -> float:
         prm = self.params
         e_ref = self._light_reference_us()
-        levels, qualities, light_diag = {}, {}, {}
+        levels: dict[str, float] = {}
+        qualities: dict[str, float] = {}
+        light_diag: dict[str, LightMasterDiagnostics] = {}
         for c in masters:
             st = stats[c]
             # brightness at e_ref; a camera cannot see beyond 255, nor can the estimate
@@ -458,9 +499,8 @@ class ConsensusController(Controller):
             levels[c] = self._within_need(c, st, st.duty + u, e_ref)  # Algorithm 1, line 14:
             # L_j = L_p + u_l(t), no further than the master's own light model says it needs
             qualities[c] = st.quality
-            comp = self._light_pids[c].components
-            light_diag[c] = {"x_hat": x_hat, "level": levels[c], "p": comp.p, "i": comp.i,
-                             "d": comp.d, **self._authority(c, st, e_ref)}
+            light_diag[c] = LightMasterDiagnostics.of(self._light_pids[c].components)
+            self._authority(c, st, e_ref)
         # masters the LED can bring to T; all of them when it can bring none (all want more)
         lit = [c for c in masters if c not in self._out_of_reach] or list(masters)
         weights = metrics.quality_weights([qualities[c] for c in lit])  # Eq. 7
@@ -468,12 +508,9 @@ class ConsensusController(Controller):
         duty = float(max(levels[c] for c in lit) if prm.light_combine == "max"
                      else np.dot(weights, [levels[c] for c in lit]))
         duty = min(max(duty, prm.min_duty), prm.max_duty)
-        for c in masters:
-            light_diag[c]["weight"] = 0.0
         for c, w in zip(lit, weights, strict=True):
-            light_diag[c]["weight"] = float(w)
-        diag["light"] = {"duty": duty, "masters": light_diag,
-                         "out_of_reach": sorted(self._out_of_reach)}
+            light_diag[c].weight = float(w)
+        diag.light = LightDiagnostics(masters=light_diag, out_of_reach=sorted(self._out_of_reach))
         return duty
 
     def _within_need(self, cam_id: str, st: _Stats, level: float, e_ref: float) -> float:
@@ -495,7 +532,7 @@ class ConsensusController(Controller):
             return min(level, max(need, st.duty))
         return max(level, min(need, st.duty))
 
-    def _authority(self, cam_id: str, st: _Stats, e_ref: float) -> dict[str, object]:
+    def _authority(self, cam_id: str, st: _Stats, e_ref: float) -> None:
         """Whether the LED can bring master ``cam_id`` to T: its frame carried by its light model
         to the exposure caps and ``max_duty``. When even the most any fit consistent with its
         frames allows is short of (1 − margin)·T, it is out of reach (left out of the light);
@@ -504,19 +541,15 @@ class ConsensusController(Controller):
         model = self._models.get(cam_id)
         if model is None or model.fit is None or not prm.light_authority:
             self._out_of_reach.discard(cam_id)
-            return {"reach": None}
+            return
         if not model.clip_low <= st.x <= model.clip_high:
-            return {"reach": None}  # a clipped frame cannot be carried: the last verdict stands
+            return  # a clipped frame cannot be carried: the last verdict stands
         e_to = max(e_ref, st.e_us)
-        reach = model.brightness_at(st.x, st.e_us, st.duty, e_to, prm.max_duty)
         least, most = model.brightness_bounds(st.x, st.e_us, st.duty, e_to, prm.max_duty)
         if most < (1.0 - prm.authority_margin) * target:
             self._out_of_reach.add(cam_id)
         elif least >= target:
             self._out_of_reach.discard(cam_id)
-        return {"reach": reach, "reach_least": least,
-                "reach_most": most if math.isfinite(most) else None,  # None: not known yet
-                "share": model.share(st.duty), "kappa": model.kappa}
 
     def _light_pid_update(self, cam_id: str, x_hat: float, duty_obs: float, now_s: float) -> float:
         """u_l(t) of Algorithm 1, line 13, as a duty increment bounded to [min_duty, max_duty]."""
@@ -535,7 +568,7 @@ class ConsensusController(Controller):
         pid.output_max = max(min(pid.output_max, prm.max_step_stops), pid.output_min)
         error = math.log2(target / max(x_hat, 0.5))
         u = pid.update(error, now_s, measurement=-error)
-        return base * (2.0**u - 1.0)
+        return float(base * (2.0**u - 1.0))
 
 
 @dataclass(frozen=True)

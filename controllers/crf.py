@@ -27,6 +27,7 @@ from typing import Literal
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 N_LEVELS = 256
 MIN_SLOPE = 1e-4  # smallest step of ln(exposure·irradiance) between adjacent levels
@@ -158,12 +159,15 @@ class ResponseCurve:
         idx = np.asarray(intensity)
         if idx.dtype != np.uint8 and (np.any(idx < 0) or np.any(idx > 255)):
             raise ValueError("intensity must be in 0..255")
-        return self.log_g[channel][idx.astype(np.intp)]
+        table: NDArray[np.float64] = self.log_g[channel]
+        return table[idx.astype(np.intp)]
 
     def intensity(self, log_exposure: np.ndarray, channel: int = 0) -> np.ndarray:
         """G⁻¹: continuous intensity (float) for ln(e·E); saturates at 0 and 255."""
-        table = self.log_g[channel]
-        return np.interp(log_exposure, table, np.arange(N_LEVELS, dtype=np.float64))
+        table: NDArray[np.float64] = self.log_g[channel]
+        levels: NDArray[np.float64] = np.interp(log_exposure, table,
+                                                np.arange(N_LEVELS, dtype=np.float64))
+        return levels
 
     def luma(self, method: Literal["mean", "green"] = "mean") -> ResponseCurve:
         """A single-channel view for grey or Bayer-luma images.

@@ -10,21 +10,33 @@ so far, then the gain ramps up to stage i's gain at that time.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, overload
 
+import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lightwell.controllers.flicker import avoid_flicker
 from lightwell.controllers.types import CameraSettings
 
 
-def exposure_value_us(exposure_us: float, gain_db: float) -> float:
-    """e = t · 10^(g/20) (seed 001, Section IV-A)."""
+@overload
+def exposure_value_us(exposure_us: float, gain_db: float) -> float: ...
+@overload
+def exposure_value_us(exposure_us: NDArray[np.float64],
+                      gain_db: NDArray[np.float64]) -> NDArray[np.float64]: ...
+def exposure_value_us(exposure_us: float | NDArray[np.float64],
+                      gain_db: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+    """e = t · 10^(g/20) (seed 001, Section IV-A); of each element, for arrays."""
     return exposure_us * 10.0 ** (gain_db / 20.0)
 
 
-def gain_factor(gain_db: float) -> float:
-    """Linear amplitude factor of a gain in dB."""
+@overload
+def gain_factor(gain_db: float) -> float: ...
+@overload
+def gain_factor(gain_db: NDArray[np.float64]) -> NDArray[np.float64]: ...
+def gain_factor(gain_db: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+    """Linear amplitude factor of a gain in dB (of each element, for an array)."""
     return 10.0 ** (gain_db / 20.0)
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.optimize import minimize
@@ -50,7 +51,7 @@ def rbf_kernel(a: np.ndarray, b: np.ndarray, signal_std: float, length_scale: fl
     return signal_std**2 * np.exp(-0.5 * (d / length_scale) ** 2)
 
 
-def _as_vector(name: str, value: np.ndarray) -> np.ndarray:
+def _as_vector(name: str, value: np.ndarray) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim != 1:
         raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")

@@ -270,8 +270,10 @@ class LightModel:
 
     def _lights(self, duty: float) -> np.ndarray:
         """L(duty) under the best fit and each near one (as :meth:`LightFit.light`)."""
+        fit = self.fit
+        assert fit is not None, "only called once there is a fit"
         a, b, d0 = self._near[:, 0], self._near[:, 1], self._near[:, 2]
-        top = a + b * np.maximum(self.fit.duty_hi - d0, 0.0)  # type: ignore[union-attr]
+        top = a + b * np.maximum(fit.duty_hi - d0, 0.0)
         top = np.maximum(top, a + b * np.maximum(duty - d0, 0.0))
         return np.maximum(np.maximum(a + b * np.maximum(duty - d0, 0.0), 0.02 * top), 1e-12)
 

@@ -148,11 +148,15 @@ class FlowEstimator:
         if m_after < self.min_mean:
             return np.zeros(len(tr.now), bool)
         before = cv2.convertScaleAbs(tr.image, alpha=m_after / m_before)
-        ahead, ok_a, _ = cv2.calcOpticalFlowPyrLK(before, image, tr.now, None, **_LK)
-        back, ok_b, _ = cv2.calcOpticalFlowPyrLK(image, before, ahead, None, **_LK)
+        # cv2's stubs type nextPts as an array, not None (an output: None asks cv2 to make it)
+        ahead, ok_a, _ = cv2.calcOpticalFlowPyrLK(  # type: ignore[call-overload]
+            before, image, tr.now, None, **_LK)
+        back, ok_b, _ = cv2.calcOpticalFlowPyrLK(  # type: ignore[call-overload]
+            image, before, ahead, None, **_LK)
         returned = np.linalg.norm((back - tr.now).reshape(-1, 2), axis=1) < self.fb_tol_px
         tr.now = ahead
-        return ok_a.ravel().astype(bool) & ok_b.ravel().astype(bool) & returned
+        came_back: np.ndarray = ok_a.ravel().astype(bool) & ok_b.ravel().astype(bool) & returned
+        return came_back
 
     def _corners(self, image: np.ndarray) -> np.ndarray:
         """The strongest corner of each grid cell that has one, (n, 1, 2) float32."""

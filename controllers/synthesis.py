@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from lightwell.controllers.crf import N_LEVELS, ResponseCurve
 
@@ -47,11 +48,13 @@ def _map_levels(curve: ResponseCurve, channel: int, log_values: np.ndarray,
                 e0: float, e1: float | np.ndarray) -> np.ndarray:
     """Eq. 4 on G values: shift by ln e1 − ln e0, invert, clip, round (shared by both paths)."""
     shifted = log_values - np.log(e0) + np.log(e1)  # seed 001, Eq. 4
-    level = np.interp(shifted, curve.log_g[channel], np.arange(N_LEVELS, dtype=np.float64))
+    level: NDArray[np.float64] = np.interp(shifted, curve.log_g[channel],
+                                           np.arange(N_LEVELS, dtype=np.float64))
     return np.rint(np.clip(level, 0.0, 255.0)).astype(np.uint8)
 
 
-def synthesis_luts(curve: ResponseCurve, e0: float, targets: Sequence[float]) -> np.ndarray:
+def synthesis_luts(curve: ResponseCurve, e0: float,
+                   targets: Sequence[float] | NDArray[np.float64]) -> NDArray[np.uint8]:
     """Lookup tables of S for each target exposure.
 
     Shape (n, 256) for a single-channel curve, (n, 256, C) for a C-channel curve (the layout

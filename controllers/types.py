@@ -3,6 +3,11 @@
 A controller sees :class:`Observation` objects (one per camera frame) and answers with a
 :class:`Decision`. Settings in an observation are the ones that *produced the frame* (read from
 the frame's metadata), never the last command: real cameras apply settings frames later.
+
+A decision carries the controller's :class:`Diagnostics`: a pydantic model each controller
+declares beside its ``Params`` (``Controller.Diagnostics``). Other packages read its fields (or
+:meth:`Diagnostics.camera_weight`), never keys; it crosses to the API process pickled inside the
+``Diagnostics`` telemetry message, and is stored and sent as ``model_dump(mode="json")``.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
 
 @dataclass(frozen=True)
@@ -43,6 +49,29 @@ class Observation:
     duty: float | None = None
 
 
+class DiagnosticsPart(BaseModel):
+    """A typed piece of diagnostics. Code reads its fields; ``part["name"]`` reads field
+    ``name`` too (``KeyError`` for any other), for scripts and tests that read diagnostics the
+    way their JSON form (stored, and sent over the API) is read."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in type(self).model_fields:
+            raise KeyError(name)
+        return getattr(self, name)
+
+
+class Diagnostics(DiagnosticsPart):
+    """What a controller tells about its last step besides its decision; each controller's
+    model (``Controller.Diagnostics``) subclasses this one. Empty: the mode tells nothing."""
+
+    def camera_weight(self, camera_id: str) -> float | None:
+        """The camera's weight in the light's combination of the masters (seed 000, Eq. 7);
+        ``None`` when the camera has none (not a master, or a mode without one)."""
+        return None
+
+
 @dataclass
 class Decision:
     """What a controller wants for the next frames.
@@ -50,11 +79,12 @@ class Decision:
     ``settings`` maps camera id to the settings to apply (cameras not named keep theirs);
     ``duty`` is the light duty 0..1 (``None`` leaves the light alone); ``publish`` maps camera id
     to whether the observed frame is a "standard" frame for downstream consumers;
-    ``bracket_level`` names the level of each observed frame in bracketing modes.
+    ``bracket_level`` names the level of each observed frame in bracketing modes;
+    ``diagnostics`` is the controller's own :class:`Diagnostics` model.
     """
 
     settings: dict[str, CameraSettings] = field(default_factory=dict)
     duty: float | None = None
     publish: dict[str, bool] = field(default_factory=dict)
     bracket_level: dict[str, str] = field(default_factory=dict)
-    diagnostics: dict[str, Any] = field(default_factory=dict)
+    diagnostics: Diagnostics = field(default_factory=Diagnostics)

@@ -34,6 +34,7 @@ from typing import Literal
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lightwell.controllers.metrics import median_from_histogram
@@ -115,7 +116,8 @@ class FalloffCurve(BaseModel):
     def __call__(self, d_mm: np.ndarray | float) -> np.ndarray:
         """B(d) clipped to [0, 1]; d beyond ``max_radius_mm`` is held at ``max_radius_mm``."""
         d = np.minimum(np.asarray(d_mm, dtype=np.float64), self.max_radius_mm)
-        b = np.polynomial.polynomial.polyval(d, np.asarray(self.coefficients))
+        b: NDArray[np.float64] = np.polynomial.polynomial.polyval(
+            d, np.asarray(self.coefficients))
         return np.clip(b, 0.0, 1.0)
 
 
@@ -230,7 +232,7 @@ def apply_reference(raw: np.ndarray, gains: np.ndarray) -> np.ndarray:
     raw = _check_raw(raw)
     if gains.shape != raw.shape:
         raise ValueError(f"gain map shape {gains.shape} does not match raw shape {raw.shape}")
-    corrected = np.floor(raw.astype(np.float64) * gains + 0.5)
+    corrected: NDArray[np.float64] = np.floor(raw.astype(np.float64) * gains + 0.5)
     return np.clip(corrected, 0, _MAX_LEVEL[raw.dtype]).astype(raw.dtype)
 
 
@@ -281,7 +283,8 @@ class VignetteCorrector:
             raise ValueError(f"out must be C-contiguous with shape {raw.shape} and dtype "
                              f"{raw.dtype}, got {out.shape} {out.dtype}")
         depth = cv2.CV_8U if raw.dtype == np.uint8 else cv2.CV_16U
-        gains, scale = self._gain_f32, 1.0
+        gains: NDArray[np.float32] | NDArray[np.uint16] = self._gain_f32
+        scale = 1.0
         if raw.dtype == np.uint8 and self._gain_u16 is not None:
             # x·g·2^-bits: x·g < 2^24 is exact in float32 and the scale a power of two, so this
             # rounds the same product as the float32 map up to the gains' 2^-(bits+1) rounding

@@ -144,8 +144,8 @@ class BinnedVignette:
             if mono:
                 self._mono_gains = self._bin_mono(g).copy()
             else:
-                self._gains = tuple(b.copy() for b in  # type: ignore[assignment]
-                                    _bin_channels(g, self.k, _Scratch()))
+                even, odd = _bin_channels(g, self.k, _Scratch())
+                self._gains = (even.copy(), odd.copy())
 
     def for_another_camera(self) -> BinnedVignette:
         """A corrector with the same binned gain map and buffers of its own."""

@@ -10,16 +10,24 @@ sample exposures and the chosen exposure (twice, to draw it as a vertical segmen
 and chosen series are NaN where they have no value: canvas skips those points, but uPlot's
 auto-ranging would turn NaN into a NaN axis, so those series are excluded from ranging
 (``auto: False``) and an undrawn helper series spans the y range instead.
+
+The fits are the ``fits`` field of the bracketing mode's diagnostics model
+(:class:`~lightwell.controllers.bracketing.BracketingDiagnostics`), each a
+:class:`~lightwell.controllers.bracket_fit.Fit`; the functions below also take a fit in its JSON
+form (as the API serves it), validated into one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import viser
 
 from lightwell.backend.telemetry import Diagnostics
+from lightwell.controllers.bracket_fit import Fit
+from lightwell.controllers.bracketing import BracketingDiagnostics
 from lightwell.controllers.exposure import ExposurePlan
 from lightwell.frontend._common import (
     NO_LEGEND,
@@ -41,23 +49,35 @@ MEAN_COLOUR, BAND_COLOUR, CHOSEN_COLOUR = "#1f77b4", "#9ecae1", "#000"
 LEVELS_SHOWN = ("S", "L", "H", "M")  # the usual bracket level names; others are appended
 
 
-def _levels(fit: dict[str, Any]) -> list[str]:
-    seen = list(dict.fromkeys(fit.get("level") or []))
+FitLike = Fit | Mapping[str, Any]
+
+
+def as_fit(fit: FitLike) -> Fit:
+    """``fit`` as a :class:`Fit`; a mapping (its JSON form) is validated into one, keys that are
+    no field of it left out."""
+    if isinstance(fit, Fit):
+        return fit
+    return Fit.model_validate({k: v for k, v in fit.items() if k in Fit.model_fields})
+
+
+def _levels(fit: FitLike) -> list[str]:
+    seen = list(dict.fromkeys(as_fit(fit).level))
     return sorted(seen, key=lambda lv: (LEVELS_SHOWN.index(lv) if lv in LEVELS_SHOWN else 99, lv))
 
 
-def fit_arrays(fit: dict[str, Any], levels: list[str],
+def fit_arrays(fit: FitLike, levels: list[str],
                unit_us: float = US_PER_MS) -> tuple[np.ndarray, ...]:
     """(x, mean, mean+2σ, mean−2σ, y-range helper, chosen, then per level: y, y+2σ, y−2σ);
     x (the fit's exposure values, µs) in units of ``unit_us`` (default: ms)."""
-    grid = np.asarray(fit.get("grid") or [], np.float64) / unit_us
-    mean = np.asarray(fit.get("mean") or [], np.float64)
-    std = np.asarray(fit.get("std") or [], np.float64)
-    xs = np.asarray(fit.get("x") or [], np.float64) / unit_us
-    ys = np.asarray(fit.get("y") or [], np.float64)
-    sig = np.asarray(fit.get("sigma") or [], np.float64)
-    lv = np.asarray(fit.get("level") or [], dtype=object)
-    chosen = float(fit.get("chosen_us") or 0.0) / unit_us
+    fit = as_fit(fit)
+    grid = np.asarray(fit.grid, np.float64) / unit_us
+    mean = np.asarray(fit.mean, np.float64)
+    std = np.asarray(fit.std, np.float64)
+    xs = np.asarray(fit.x, np.float64) / unit_us
+    ys = np.asarray(fit.y, np.float64)
+    sig = np.asarray(fit.sigma, np.float64)
+    lv = np.asarray(fit.level, dtype=object)
+    chosen = fit.chosen_us / unit_us
     x = np.concatenate([grid, xs, [chosen, chosen]])
     kind = np.concatenate([np.zeros(len(grid)), np.ones(len(xs)), [2, 3]])
     order = np.argsort(x, kind="stable")
@@ -105,10 +125,11 @@ def fit_series(levels: list[str]) -> tuple[dict, ...]:
 NO_FIT = "*No GP fit: the GP runs in the bracketing mode only (choose it in Control).*"
 
 
-def chosen_markdown(key: str, fit: dict[str, Any], plan: ExposurePlan | None) -> str:
+def chosen_markdown(key: str, fit: FitLike, plan: ExposurePlan | None) -> str:
     """What was chosen, as exposure value and (through the rig's plan) as time and gain."""
-    chosen_us = float(fit.get("chosen_us") or 0.0)
-    n = len(fit.get("x") or [])
+    fit = as_fit(fit)
+    chosen_us = fit.chosen_us
+    n = len(fit.x)
     text = (f"**{md_text(key)}** · {n} training samples · chosen exposure value "
             f"**e = {fmt_exposure(chosen_us)}** (e = t·10^(g/20))")
     if plan is not None and chosen_us > 0:
@@ -118,12 +139,12 @@ def chosen_markdown(key: str, fit: dict[str, Any], plan: ExposurePlan | None) ->
     return text
 
 
-def fit_legend(fit: dict[str, Any], levels: list[str]) -> str:
-    mean = fit.get("mean") or []
-    lv = list(fit.get("level") or [])
+def fit_legend(fit: FitLike, levels: list[str]) -> str:
+    fit = as_fit(fit)
+    mean, lv = fit.mean, fit.level
     entries = [("posterior mean, peak", MEAN_COLOUR, f"{max(mean):.2f}" if mean else "—"),
                ("± 2σ", BAND_COLOUR, ""),
-               ("chosen e", CHOSEN_COLOUR, fmt_exposure(float(fit.get("chosen_us") or 0.0)))]
+               ("chosen e", CHOSEN_COLOUR, fmt_exposure(fit.chosen_us))]
     entries += [(f"level {level}", colour(i + 1), f"{lv.count(level)} samples")
                 for i, level in enumerate(levels)]
     return legend_html(entries, dashed=("chosen e",))
@@ -144,7 +165,8 @@ class GpPanel:
 
     def update(self, diagnostics: Diagnostics | None, plan: ExposurePlan | None = None) -> None:
         """Show the newest fit; ``plan`` (the rig's exposure plan) splits the chosen value."""
-        fits = (diagnostics.data.get("fits") if diagnostics else None) or {}
+        model = diagnostics.model if diagnostics is not None else None
+        fits = model.fits if isinstance(model, BracketingDiagnostics) else {}
         if not fits:
             if self.plot is not None:
                 self.plot.visible = False

@@ -25,6 +25,8 @@ from lightwell.backend.evaluate.tap import ReferenceTap
 from lightwell.backend.loop.engine import ControlLoop, CycleRecord
 from lightwell.backend.loop.observe import Observer
 from lightwell.backend.telemetry import Diagnostics, Event, Telemetry
+from lightwell.controllers.bracket_fit import Fit
+from lightwell.controllers.bracketing import BracketingDiagnostics
 from lightwell.controllers.exposure import ExposureLimits
 from lightwell.hardware.sim.scenarios import build_rig, get_scenario
 
@@ -70,7 +72,7 @@ class Trace:
     floor_level: dict[str, int] = field(default_factory=dict)
     grid_step_s: float = 2.0 / 30.0
     grid_lumas: dict[str, dict[int, np.ndarray]] = field(default_factory=dict)
-    fits: list[tuple[float, dict[str, Any]]] = field(default_factory=list)
+    fits: list[tuple[float, dict[str, Fit]]] = field(default_factory=list)  # bracketing's GP
     controller_errors: int = 0
 
     def add(self, rec: CycleRecord) -> None:
@@ -150,12 +152,13 @@ def run_scenario(
     state = updated_state(ControlState(), update, cam_ids)
     seeks_target = registry.get(mode).seeks_target
     limits = scenario_limits(scenario)
-    fits: list[tuple[float, dict[str, Any]]] = []
+    fits: list[tuple[float, dict[str, Fit]]] = []
     errors = [0]
 
     def sink(msg: Telemetry) -> None:
-        if isinstance(msg, Diagnostics) and msg.data.get("fits"):
-            fits.append((msg.t_s, msg.data["fits"]))
+        if (isinstance(msg, Diagnostics) and isinstance(msg.model, BracketingDiagnostics)
+                and msg.model.fits):
+            fits.append((msg.t_s, msg.model.fits))
         elif isinstance(msg, Event) and msg.kind == "controller-error":
             errors[0] += 1
 

@@ -416,8 +416,6 @@ class ControlLoop:
                 for cam_id, s in record.samples.items()}
 
     def _publish(self, now_s, frames, observations, binned, decision, light_status, record) -> None:
-        diag = decision.diagnostics if decision else {}
-        weights = (diag.get("light") or {}).get("masters", {}) if isinstance(diag, dict) else {}
         for cam_id, obs in observations.items():
             frame = frames[cam_id]
             brightness = metrics.brightness(obs.image, self.state.brightness_method)
@@ -427,7 +425,7 @@ class ControlLoop:
                 obs.time_s, camera_id=cam_id, sequence=frame.sequence, brightness=brightness,
                 exposure_us=frame.exposure_us, gain_db=frame.gain_db,
                 metric=metrics.gradient_magnitude(obs.image, None),  # luma is small already
-                weight=(weights.get(cam_id) or {}).get("weight"),
+                weight=decision.diagnostics.camera_weight(cam_id) if decision else None,
                 standard=standard, bracket_level=level)
             record.samples[cam_id] = sample
             self.sink(sample)
@@ -446,7 +444,7 @@ class ControlLoop:
                 temperature_c=light_status.temperature_c, fault=light_status.fault))
         if decision is not None and self._diag_due.ready("diag", now_s):
             if self.diag_limiter.ready("diag", now_s, self.shedder.rate_factor):
-                self.sink(Diagnostics(now_s, mode=self.state.mode, data=decision.diagnostics))
+                self.sink(Diagnostics(now_s, mode=self.state.mode, model=decision.diagnostics))
             else:
                 self.shedder.shed += 1
 

@@ -42,13 +42,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Annotated
+from typing import Annotated, Any, TypedDict
 
 import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from lightwell.controllers.base import Controller
+from lightwell.controllers.base import ControlConfig, Controller
 from lightwell.controllers.baselines import kim_bo
 from lightwell.controllers.baselines.kim_metric import entropy_weighted_gradient
 from lightwell.controllers.bracket_fit import downsample
@@ -96,6 +96,19 @@ class KimParams(BaseModel):
         return value
 
 
+class KimChoice(TypedDict):
+    """What :meth:`KimController.optimise` found: the settings to apply, the BO's own optimum
+    on the grid, and the training values (seeds first, then one per query)."""
+
+    exposure_us: float
+    gain_db: float
+    bo_exposure_us: float
+    bo_gain_db: float
+    queries: int
+    best_mean: float
+    y: list[float]
+
+
 class _KimCamera:
     def __init__(self) -> None:
         self.seeding = True
@@ -117,7 +130,8 @@ class KimController(Controller):
     Params = KimParams
     params: KimParams
 
-    def __init__(self, config, params=None):  # type: ignore[no-untyped-def]
+    def __init__(self, config: ControlConfig,
+                 params: BaseModel | Mapping[str, Any] | None = None) -> None:
         super().__init__(config, params)
         self._cams: dict[str, _KimCamera] = {}
         self._duty: float | None = None
@@ -171,7 +185,7 @@ class KimController(Controller):
     def _gain_penalty(self, gain_db: float) -> float:
         return self.params.gain_penalty_per_db * (gain_db - self.config.limits.gain_min_db)
 
-    def optimise(self, seeds: list[tuple[np.ndarray, CameraSettings]]) -> dict[str, object]:
+    def optimise(self, seeds: list[tuple[np.ndarray, CameraSettings]]) -> KimChoice:
         """Bayesian optimisation over the grid from synthetic images of ``seeds``."""
         prm = self.params
         t_all, g_all = self.candidates()
@@ -229,9 +243,8 @@ class KimController(Controller):
                 seeds = list(cam.seeds.values()) or [(small, o.settings)]
                 result = self.optimise(seeds)
                 cam.target = self.config.limits.clamp(
-                    CameraSettings(result["exposure_us"], result["gain_db"]))  # type: ignore[arg-type]
+                    CameraSettings(result["exposure_us"], result["gain_db"]))
                 cam.seeding, cam.frames_since_cycle = False, 0
-                decision.diagnostics[o.camera_id] = {"cycle": result, "seeds": len(cam.seeds)}
             return
         cam.frames_since_cycle += 1
         on_target = cam.target is not None and _matches(o.settings, cam.target, prm.match_tolerance)
@@ -246,7 +259,6 @@ class KimController(Controller):
         if not prm.reseed_low < ratio < prm.reseed_high or (
                 period is not None and cam.frames_since_cycle >= period):
             self._start_cycle(cam)
-        decision.diagnostics[o.camera_id] = {"metric": metric, "ratio": ratio}
 
     def step(self, observations: Sequence[Observation], now_s: float) -> Decision:
         cfg = self.config
@@ -262,5 +274,4 @@ class KimController(Controller):
                 cam.seed_index += 1
             elif cam.target is not None:
                 decision.settings[o.camera_id] = cam.target
-        self.diagnostics = decision.diagnostics
         return decision

@@ -13,9 +13,11 @@ log2(exposure_us) and gain_db / (20·log10 2) — so one isotropic RBF length sc
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.linalg import cho_factor, cho_solve
 
 DB_PER_STOP = 20.0 * np.log10(2.0)
@@ -27,16 +29,17 @@ def to_stops(exposure_us: np.ndarray, gain_db: np.ndarray) -> np.ndarray:
                             np.asarray(gain_db, dtype=np.float64) / DB_PER_STOP])
 
 
-def rbf(a: np.ndarray, b: np.ndarray, signal_std: float, length_scale: float) -> np.ndarray:
+def rbf(a: NDArray[np.float64], b: NDArray[np.float64], signal_std: float,
+        length_scale: float) -> NDArray[np.float64]:
     """K = s² exp(−|a − b|² / (2 l²)) for row vectors of a (n, d) and b (m, d)."""
-    d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
+    d2: NDArray[np.float64] = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
     return signal_std**2 * np.exp(-0.5 * d2 / length_scale**2)
 
 
 @dataclass(frozen=True)
 class GPPosterior:
-    mean: np.ndarray
-    var: np.ndarray
+    mean: NDArray[np.float64]
+    var: NDArray[np.float64]
 
 
 def gp_posterior(x_train: np.ndarray, y_train: np.ndarray, x_query: np.ndarray,
@@ -51,9 +54,9 @@ def gp_posterior(x_train: np.ndarray, y_train: np.ndarray, x_query: np.ndarray,
     return GPPosterior(mean, np.maximum(var, 0.0))
 
 
-def gpmi_acquisition(post: GPPosterior, alpha: float, psi: float) -> np.ndarray:
+def gpmi_acquisition(post: GPPosterior, alpha: float, psi: float) -> NDArray[np.float64]:
     """a(x) = μ(x) + √α (√(σ²(x) + ψ) − √ψ) (GP-MI, Contal et al. 2014, as Kim 2018 uses)."""
-    return post.mean + np.sqrt(alpha) * (np.sqrt(post.var + psi) - np.sqrt(psi))
+    return post.mean + math.sqrt(alpha) * (np.sqrt(post.var + psi) - math.sqrt(psi))
 
 
 def next_query(post: GPPosterior, alpha: float, psi: float) -> tuple[int, float]:

@@ -46,13 +46,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from lightwell.controllers.base import Controller
+from lightwell.controllers.base import ControlConfig, Controller
 from lightwell.controllers.bracket_fit import downsample
 from lightwell.controllers.exposure import ExposurePlan
 from lightwell.controllers.metrics import sobel_magnitude
@@ -143,7 +143,8 @@ class ShimController(Controller):
     Params = ShimParams
     params: ShimParams
 
-    def __init__(self, config, params=None):  # type: ignore[no-untyped-def]
+    def __init__(self, config: ControlConfig,
+                 params: BaseModel | Mapping[str, Any] | None = None) -> None:
         super().__init__(config, params)
         self._cams: dict[str, _ShimCamera] = {}
         self._duty: float | None = None
@@ -191,16 +192,10 @@ class ShimController(Controller):
             decision.publish[o.camera_id] = True
             if not self._ready(cam, o.settings):
                 cam.waited += 1
-                decision.diagnostics[o.camera_id] = {"waiting": True}
                 continue
-            gamma_hat, values = self.best_gamma(o.image)
+            gamma_hat, _ = self.best_gamma(o.image)
             factor = exposure_factor(gamma_hat, prm.k_p, prm.alpha_up, prm.alpha_down)
             target = plan.split(o.settings.exposure_value_us * factor)  # Shim 2014: E_{t+1} = f·E_t
             cam.pending, cam.waited = target, 0
             decision.settings[o.camera_id] = target
-            decision.diagnostics[o.camera_id] = {
-                "gamma_hat": gamma_hat, "metrics": values, "factor": factor,
-                "exposure_value_us": target.exposure_value_us,
-            }
-        self.diagnostics = decision.diagnostics
         return decision
