@@ -13,7 +13,6 @@ declares beside its ``Params`` (``Controller.Diagnostics``). Other packages read
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
@@ -50,16 +49,10 @@ class Observation:
 
 
 class DiagnosticsPart(BaseModel):
-    """A typed piece of diagnostics. Code reads its fields; ``part["name"]`` reads field
-    ``name`` too (``KeyError`` for any other), for scripts and tests that read diagnostics the
-    way their JSON form (stored, and sent over the API) is read."""
+    """A typed piece of diagnostics: code reads its fields (its JSON form is what is stored
+    and sent over the API)."""
 
     model_config = ConfigDict(extra="forbid")
-
-    def __getitem__(self, name: str) -> Any:
-        if name not in type(self).model_fields:
-            raise KeyError(name)
-        return getattr(self, name)
 
 
 class Diagnostics(DiagnosticsPart):

@@ -79,15 +79,15 @@ def _plot_fits(trace: Trace, out_dir: Path) -> Path:
     for ax, idx in zip(axes[0], picks, strict=True):
         t_fit, fits = trace.fits[idx]
         fit = next(iter(fits.values()))
-        grid, mean, std = (np.asarray(fit[k]) for k in ("grid", "mean", "std"))
+        grid, mean, std = np.asarray(fit.grid), np.asarray(fit.mean), np.asarray(fit.std)
         ax.fill_between(grid, mean - 2 * std, mean + 2 * std, alpha=0.25, label="±2σ")
         ax.plot(grid, mean, label="GP mean")
-        x, y, sig = (np.asarray(fit[k]) for k in ("x", "y", "sigma"))
-        levels = np.asarray(fit["level"])
+        x, y, sig = np.asarray(fit.x), np.asarray(fit.y), np.asarray(fit.sigma)
+        levels = np.asarray(fit.level)
         for lv, colour in (("U", "tab:blue"), ("S", "tab:green"), ("O", "tab:red")):
             m = levels == lv
             ax.errorbar(x[m], y[m], yerr=sig[m], fmt=".", color=colour, ms=3, label=lv)
-        ax.axvline(fit["chosen_us"], color="k", ls="--", lw=1)
+        ax.axvline(fit.chosen_us, color="k", ls="--", lw=1)
         ax.set_xscale("log")
         ax.set_title(f"t = {t_fit:.2f} s", fontsize=9)
         ax.set_xlabel("exposure value (µs)")

@@ -90,7 +90,7 @@ def test_tunnel_view_duty_serves_only_the_cameras_the_led_can_light() -> None:
         assert duty_near(t, duty, at_s) <= least + 0.02, at_s
         assert duty_near(t, duty, at_s) >= least - 0.02, at_s  # ... and cam1 gets its light
     assert duty[t >= 2.0].max() <= 0.5  # never driven towards 1 by cam0
-    assert last.diagnostics["light"]["out_of_reach"] == ["cam0"]
+    assert last.diagnostics.light.out_of_reach == ["cam0"]
     assert abs(brightness["cam1"][-30:].mean() - T) <= 0.05 * T
 
 

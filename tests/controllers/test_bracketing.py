@@ -114,7 +114,7 @@ def run(ctl, cam, frames, start=0, on_frame=None):
         s, img = cam.frame()
         d = ctl.step([Observation("c0", img, s, n / 30, n)], n / 30)
         levels.append(d.bracket_level["c0"])
-        stds.append(ctl.diagnostics["e_std_us"]["c0"])
+        stds.append(ctl.diagnostics.e_std_us["c0"])
         cam.apply(d.settings["c0"])
     return levels, stds
 
@@ -130,7 +130,7 @@ def test_closed_loop_output_rate_and_167x_drop():
     tail = levels[-40:]
     assert tail.count("S") == 20 and tail.count("U") == 10 and tail.count("O") == 10
     opt_bright = true_optimum(irr, bright)
-    assert abs(ctl.diagnostics["e_std_us"]["c0"] / opt_bright - 1) <= 0.10
+    assert abs(ctl.diagnostics.e_std_us["c0"] / opt_bright - 1) <= 0.10
 
     cam.scale = dark
     opt_dark = true_optimum(irr, dark)
@@ -138,8 +138,8 @@ def test_closed_loop_output_rate_and_167x_drop():
     # A control cycle is one bracket period (4 frames: both U and O seen once). Within two of
     # them after the drop the controller has chosen the new standard exposure.
     run(ctl, cam, 2 * 4, start=120)
-    assert abs(ctl.diagnostics["e_std_us"]["c0"] / opt_dark - 1) <= 0.10, (
-        ctl.diagnostics["e_std_us"]["c0"], opt_dark)
+    assert abs(ctl.diagnostics.e_std_us["c0"] / opt_dark - 1) <= 0.10, (
+        ctl.diagnostics.e_std_us["c0"], opt_dark)
 
 
 def test_shared_mode_gives_every_camera_one_exposure_and_light_joins_at_the_cap():
@@ -160,9 +160,9 @@ def test_shared_mode_gives_every_camera_one_exposure_and_light_joins_at_the_cap(
         for cid, cam in cams.items():
             cam.apply(d.settings[cid])
         duties.append(d.duty)
-    e = ctl.diagnostics["e_std_us"]
+    e = ctl.diagnostics.e_std_us
     assert e["a"] == e["b"] == pytest.approx(6000.0)  # dark: at the cap, shared
-    assert "shared" in ctl.diagnostics["fits"]
+    assert "shared" in ctl.diagnostics.fits
     assert duties[-1] > duties[10] > 0  # the LED joined the search once exposure ran out
 
 

@@ -28,6 +28,7 @@ import pytest
 from lightwell.controllers import registry
 from lightwell.controllers.actuation import LagEstimator
 from lightwell.controllers.base import ControlConfig
+from lightwell.controllers.consensus import ConsensusDiagnostics
 from lightwell.controllers.light_model import LightModel
 from lightwell.controllers.types import CameraSettings, Observation
 
@@ -84,7 +85,7 @@ def least_duty(cams: list[Cam]) -> float:
 class Trace:
     brightness: dict[str, np.ndarray]
     duty: np.ndarray
-    diagnostics: list[dict]
+    diagnostics: list[ConsensusDiagnostics]
 
 
 def run(cams: list[Cam], cycles: int, params: dict | None = None, *, exposure_delay: int = 2,
@@ -156,7 +157,7 @@ def test_a_master_the_led_cannot_light_does_not_drive_the_duty(params: dict) -> 
     trace = run(cams, 240, params)
     settled = trace.duty[90:]  # from 3 s on
     assert settled.max() <= least + 0.02
-    assert trace.diagnostics[-1]["light"]["out_of_reach"] == ["cam0"]
+    assert trace.diagnostics[-1].light.out_of_reach == ["cam0"]
     if params.get("light_combine") != "weighted":  # max: every camera the LED can light at T
         assert settled.min() >= least - 0.02
         for c in ("cam1", "cam2", "cam3"):
@@ -178,7 +179,7 @@ def test_a_master_back_within_reach_is_served_again() -> None:
     assert least_after > least_before + 0.03
     assert abs(trace.duty[-30:].mean() - least_after) <= 0.02
     assert abs(trace.brightness["cam0"][-30:].mean() - T) <= 0.03 * T
-    assert trace.diagnostics[-1]["light"]["out_of_reach"] == []
+    assert trace.diagnostics[-1].light.out_of_reach == []
 
 
 # -- feed-forward (item 3) ------------------------------------------------------------------
@@ -203,9 +204,9 @@ def test_duty_changes_are_fed_into_every_exposure(gamma: float, exposure_delay: 
     for c, b in trace.brightness.items():
         assert overshoot_pct(b) <= 10.0, c
     assert abs(trace.duty[-30:].mean() - least) <= 0.02
-    timing = trace.diagnostics[-1]["timing"]
-    assert timing["exposure_lag"] == exposure_delay  # measured from the frames' metadata
-    assert light_delay <= timing["light_lag"] <= light_delay + ramp_frames  # within the ramp
+    timing = trace.diagnostics[-1].timing
+    assert timing.exposure_lag == exposure_delay  # measured from the frames' metadata
+    assert light_delay <= timing.light_lag <= light_delay + ramp_frames  # within the ramp
 
 
 def test_without_feedforward_the_same_rise_overshoots() -> None:
