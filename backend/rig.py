@@ -205,7 +205,7 @@ class RigHardware:
 
 def open_rig(rig: RigConfig, *, real_time: bool | None = None) -> RigHardware:
     """Create every device of ``rig``; on failure, close what was already opened."""
-    from lightwell.backend.loop.engine import WallClock
+    from lightwell.backend.loop.clock import WallClock
 
     opened: list[Any] = []
     cameras: dict[str, Camera] = {}
