@@ -46,6 +46,7 @@ from lightwell.backend.worker.commands import (
     UseVignetteModel,
 )
 from lightwell.backend.worker.supervisor import Supervisor
+from lightwell.controllers.field_error import FieldError
 from lightwell.controllers.motion_blur import Motion
 
 log = logging.getLogger("lightwell")
@@ -209,16 +210,16 @@ class Service:
     # -- calibration -------------------------------------------------------------------------
     def capture_calibration(self, camera_id: str, kind: str) -> None:
         if camera_id not in self.rig.camera_ids:
-            raise ValueError(f"camera_id: unknown camera {camera_id!r}")
+            raise FieldError("camera_id", f"unknown camera {camera_id!r}")
         if kind not in storage.models.CALIBRATION_KINDS:
-            raise ValueError(f"kind: must be one of {storage.models.CALIBRATION_KINDS}")
+            raise FieldError("kind", f"must be one of {storage.models.CALIBRATION_KINDS}")
         self.supervisor.send(Calibrate(camera_id, cast(CalibrationKind, kind)))
 
     def activate_calibration(self, calibration_id: int) -> storage.Calibration:
-        """Make a stored calibration active; ValueError ("data: ...") if it does not parse."""
+        """Make a stored calibration active; FieldError ("data: ...") if it does not parse."""
         cal = storage.get_calibration(self.engine, calibration_id)
         if cal is not None and not self._calibration_ok(cal):
-            raise ValueError(f"data: calibration {calibration_id} is corrupt; not activated")
+            raise FieldError("data", f"calibration {calibration_id} is corrupt; not activated")
         cal = storage.activate_calibration(self.engine, calibration_id)
         self._use_calibration(cal)
         return cal

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -21,6 +21,11 @@ from lightwell.controllers.exposure import ExposureLimits, ExposurePlan
 from lightwell.controllers.types import CameraSettings, Decision, Observation
 
 BrightnessMethod = Literal["mean", "median"]
+#: The target brightness range (B is 0..255; 0 and 255 are clipped, so never a target): every
+#: model, the API and the dashboard's slider take these bounds.
+TARGET_MIN = 1.0
+TARGET_MAX = 254.0
+TargetBrightness = Annotated[float, Field(ge=TARGET_MIN, le=TARGET_MAX)]
 
 
 class ControlConfig(BaseModel):
@@ -30,7 +35,7 @@ class ControlConfig(BaseModel):
 
     cameras: list[str] = Field(min_length=1)
     masters: list[str] = Field(default_factory=list, description="empty: every camera is a master")
-    target_brightness: float = Field(64.0, ge=1.0, le=254.0)
+    target_brightness: TargetBrightness = 64.0
     brightness_method: BrightnessMethod = "mean"
     limits: ExposureLimits = Field(default_factory=ExposureLimits)
     has_light: bool = True

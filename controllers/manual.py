@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from lightwell.controllers.base import Controller
 from lightwell.controllers.exposure import ExposureLimits
+from lightwell.controllers.field_error import FieldError
 from lightwell.controllers.registry import register
 from lightwell.controllers.types import CameraSettings, Decision, Observation
 
@@ -20,15 +21,16 @@ class ManualParams(BaseModel):
     duty: float = Field(0.0, ge=0, le=1)
 
     def check_limits(self, limits: ExposureLimits) -> None:
-        """ValueError naming the field when a setting lies outside the rig's operating limits
-        (the cameras would clamp it silently, and the operator would read a value not in use)."""
+        """:class:`FieldError` naming the field when a setting lies outside the rig's operating
+        limits (the cameras would clamp it silently, and the operator would read a value not in
+        use)."""
         for field, value, lo, hi, unit in (
                 ("exposure_us", self.exposure_us, limits.exposure_min_us,
                  limits.exposure_max_us, "µs"),
                 ("gain_db", self.gain_db, limits.gain_min_db, limits.gain_max_db, "dB")):
             if not lo <= value <= hi:
-                raise ValueError(f"{field}: {value:g} {unit} is outside this rig's limits "
-                                 f"{lo:g}..{hi:g} {unit}")
+                raise FieldError(field, f"{value:g} {unit} is outside this rig's limits "
+                                        f"{lo:g}..{hi:g} {unit}")
 
 
 @register

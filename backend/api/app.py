@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -23,6 +22,7 @@ from lightwell.backend.api import (
     routes_control,
     routes_motion,
     routes_runs,
+    routes_scenes,
     routes_status,
     ws,
 )
@@ -32,9 +32,9 @@ from lightwell.backend.api.docs import mount_offline_docs
 from lightwell.backend.api.guard import Guard, document_refusals
 from lightwell.backend.jsonsafe import json_safe
 from lightwell.backend.service import Service
+from lightwell.controllers.field_error import FieldError
 
 PREFIX = "/api/v1"
-_FIELD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*")
 
 
 def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
@@ -56,7 +56,7 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
     app.state.telemetry_encoder = ws.Encoder(service.hub)  # shared by every WebSocket client
     app.include_router(routes_status.router, prefix=PREFIX, dependencies=[KnownQuery])
     for module in (routes_control, routes_cameras, routes_runs, routes_calibrations,
-                   routes_motion):
+                   routes_motion, routes_scenes):
         app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep, KnownQuery],
                            responses=AUTH_RESPONSES)
     app.include_router(ws.router)
@@ -99,9 +99,9 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
 
     @app.exception_handler(ValueError)
     async def _bad_value(_request: Request, exc: ValueError) -> JSONResponse:
-        """Validation below the API (storage, controllers) names the field: 422, not 500."""
-        field = str(exc).split(":", 1)[0].strip()
-        loc = ["query", *field.split(".")] if _FIELD.fullmatch(field) else ["query"]
+        """Validation below the API (storage, service) names the field: 422, not 500."""
+        field = exc.field.split(".") if isinstance(exc, FieldError) and exc.field else []
+        loc = ["query", *field]
         return JSONResponse({"detail": [{"loc": loc, "msg": str(exc),
                                          "type": "value_error"}]}, status_code=422)
 

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Path, Query, status
 
 from lightwell.backend import storage
 from lightwell.backend.api.deps import ServiceDep, TokenDep
 from lightwell.backend.api.schemas import Accepted, CalibrationOut, CaptureIn
+from lightwell.backend.storage.models import CalibrationKind
+from lightwell.controllers.field_error import FieldError
 
 router = APIRouter(tags=["calibrations"])
 
@@ -22,7 +24,7 @@ def cal_out(c: storage.Calibration) -> CalibrationOut:
 def list_calibrations(
     service: ServiceDep,
     camera_id: Annotated[str | None, Query(min_length=1, max_length=64)] = None,
-    kind: Literal["response", "vignette"] | None = None,
+    kind: CalibrationKind | None = None,
 ) -> list[CalibrationOut]:
     return [cal_out(c) for c in storage.list_calibrations(service.engine, camera_id, kind)]
 
@@ -43,7 +45,8 @@ def capture(body: CaptureIn, service: ServiceDep) -> Accepted:
     try:
         service.capture_calibration(body.camera_id, body.kind)
     except ValueError as exc:
-        raise HTTPException(422, detail=[{"loc": ["body", "camera_id"], "msg": str(exc),
+        field = exc.field.split(".") if isinstance(exc, FieldError) and exc.field else []
+        raise HTTPException(422, detail=[{"loc": ["body", *field], "msg": str(exc),
                                           "type": "value_error"}]) from None
     return Accepted(accepted=True, detail=f"{body.kind} capture started on {body.camera_id}")
 

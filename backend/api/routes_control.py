@@ -16,6 +16,7 @@ from lightwell.backend.api.schemas import (
 )
 from lightwell.backend.control_state import ControlState
 from lightwell.controllers import registry
+from lightwell.controllers.field_error import FieldError
 
 router = APIRouter(tags=["control"])
 
@@ -28,9 +29,9 @@ def apply(service: Any, update: dict[str, Any]) -> ControlOut:
     try:
         return control_out(service.set_state(update))
     except ValueError as exc:
-        field = str(exc).split(":", 1)[0]
+        field = exc.field.split(".") if isinstance(exc, FieldError) and exc.field else []
         raise HTTPException(422, detail=[
-            {"loc": ["body", *field.split(".")], "msg": str(exc), "type": "value_error"}
+            {"loc": ["body", *field], "msg": str(exc), "type": "value_error"}
         ]) from None
 
 

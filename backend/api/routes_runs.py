@@ -11,10 +11,13 @@ from fastapi.responses import StreamingResponse
 from lightwell.backend import jsonsafe, storage
 from lightwell.backend.api.deps import ServiceDep, TokenDep
 from lightwell.backend.api.schemas import RunIn, RunOut
+from lightwell.backend.storage.arguments import MAX_LIMIT, Order
+from lightwell.backend.storage.models import EventLevel
+from lightwell.backend.storage.queries import SampleKind
 
 router = APIRouter(tags=["runs"])
 
-Limit = Annotated[int, Query(ge=1, le=100_000)]
+Limit = Annotated[int, Query(ge=1, le=MAX_LIMIT)]
 MAX_SAMPLES_PAGE = 10_000  # ~2.7 MB of JSON; more with offset= (pages never overlap)
 SamplesLimit = Annotated[int, Query(ge=1, le=MAX_SAMPLES_PAGE)]
 Offset = Annotated[int, Query(ge=0, le=10**9)]
@@ -65,7 +68,7 @@ def get_run(run_id: Annotated[int, Path(ge=1, le=2**62)], service: ServiceDep) -
     "text/csv": {"schema": {"type": "string"}}}}})
 def samples(
     service: ServiceDep,
-    kind: Literal["camera", "light"] = "camera",
+    kind: SampleKind = "camera",
     run_id: RunId = None,
     camera_id: CameraQ = None,
     t_start_s: TimeS = None,
@@ -110,9 +113,9 @@ def _json_array(chunks: Iterator[list[dict[str, Any]]]) -> Iterator[str]:
 
 @router.get("/events")
 def events(service: ServiceDep, run_id: RunId = None,
-           level: Literal["info", "warning", "error"] | None = None,
+           level: EventLevel | None = None,
            t_start_s: TimeS = None, t_end_s: TimeS = None, limit: Limit = 1000,
-           offset: Offset = 0, order: Literal["desc", "asc"] = "desc") -> list[dict[str, Any]]:
+           offset: Offset = 0, order: Order = "desc") -> list[dict[str, Any]]:
     """Events, newest first (``order=asc``: oldest first); ``limit=N`` gives the latest N."""
     return storage.events(service.engine, run_id=run_id, level=level, t_start_s=t_start_s,
                           t_end_s=t_end_s, limit=limit, offset=offset, order=order)

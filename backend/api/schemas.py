@@ -1,55 +1,78 @@
-"""Request and response bodies of the REST API."""
+"""Request and response bodies of the REST API.
+
+The bodies that carry a model's fields are derived from it (FastAPI's base → update → public),
+so that each field's type and bounds are written once: :data:`ControlUpdate` is
+:class:`~lightwell.backend.control_state.ControlState` with every field optional (``params``: the
+parameters of one mode), :class:`ControlOut` is the state and the modes, and the manual settings
+take the bounds of :class:`~lightwell.controllers.manual.ManualParams` (the rig's operating
+limits are checked beyond those, at run time).
+"""
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import dataclasses
+from typing import TYPE_CHECKING, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, create_model
 
+from lightwell.backend.control_state import ControlState
+from lightwell.backend.storage.arguments import MAX_KEY, MAX_TEXT
+from lightwell.backend.storage.models import CalibrationKind
+from lightwell.controllers.manual import ManualParams
 
-class ControlUpdate(BaseModel):
-    """A partial control change; any subset of the fields."""
-
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
-
-    mode: str | None = Field(None, max_length=64)
-    target_brightness: float | None = Field(None, ge=1, le=254)
-    brightness_method: Literal["mean", "median"] | None = None
-    masters: list[str] | None = Field(None, max_length=64)
-    params: dict[str, Any] | None = None
-    vignette_enabled: bool | None = None
-    vignette_mode: Literal["exact", "paper"] | None = None
+#: a request body: no unknown keys, no coercion ("1" is no number), no NaN or ±Infinity
+STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
-class ControlOut(BaseModel):
-    mode: str
-    target_brightness: float
-    brightness_method: str
-    masters: list[str]
-    params: dict[str, Any]
-    vignette_enabled: bool
-    vignette_mode: str
+def field_of(model: type[BaseModel], name: str, default: Any = ...) -> Any:
+    """A ``Field`` with the bounds and description of ``model``'s field ``name``, and
+    ``default`` (``...``: required)."""
+    info = model.model_fields[name]
+    bounds = {k: v for m in info.metadata for k, v in dataclasses.asdict(m).items()}
+    return Field(default, description=info.description, **bounds)
+
+
+def _optional(model: type[BaseModel]) -> dict[str, Any]:
+    """Each field of ``model`` as ``(type | None, Field(None, its bounds))``."""
+    return {name: (info.annotation | None, field_of(model, name, None))  # type: ignore[operator]
+            for name, info in model.model_fields.items()}
+
+
+if TYPE_CHECKING:  # a class made at import: to mypy, a model (the route only dumps it)
+    ControlUpdate = BaseModel
+else:
+    ControlUpdate = create_model(
+        "ControlUpdate", __config__=STRICT,
+        __doc__="A partial control change; any subset of the fields.",
+        **_optional(ControlState) | {"params": (dict[str, Any] | None, None)})
+
+
+class ControlOut(ControlState):
+    """The control state, and the modes there are."""
+
+    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
+
     modes: list[str]
 
 
 class ManualSettings(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    model_config = STRICT
 
-    exposure_us: float = Field(gt=0, le=1e6)
-    gain_db: float = Field(ge=0, le=48)
-    duty: float = Field(0.0, ge=0, le=1)
+    exposure_us: float = field_of(ManualParams, "exposure_us")
+    gain_db: float = field_of(ManualParams, "gain_db")
+    duty: float = field_of(ManualParams, "duty", ManualParams().duty)
 
 
 class DutyIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    model_config = STRICT
 
-    duty: float = Field(ge=0, le=1)
+    duty: float = field_of(ManualParams, "duty")
 
 
 class RunIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    model_config = STRICT
 
-    name: str = Field(min_length=1, max_length=200)
+    name: str = Field(min_length=1, max_length=MAX_TEXT)
 
 
 class RunOut(BaseModel):
@@ -85,10 +108,10 @@ class LightOut(BaseModel):
 
 
 class CaptureIn(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    model_config = STRICT
 
-    camera_id: str = Field(min_length=1, max_length=64)
-    kind: Literal["response", "vignette"]
+    camera_id: str = Field(min_length=1, max_length=MAX_KEY)
+    kind: CalibrationKind
 
 
 class CalibrationOut(BaseModel):
@@ -107,5 +130,3 @@ class Accepted(BaseModel):
 
 class Health(BaseModel):
     status: str
-
-

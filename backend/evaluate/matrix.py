@@ -32,6 +32,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lightwell.backend.evaluate.runner import RunResult, RunSpec, evaluate_run
+from lightwell.controllers.base import TargetBrightness
 from lightwell.hardware.sim.variant import PRESETS, CameraVariant
 
 MATRIX_DIR = Path(__file__).resolve().parent / "matrices"
@@ -65,7 +66,7 @@ class Matrix(BaseModel):
     resolution: tuple[int, int] = (400, 276)
     seconds: float | None = Field(None, gt=0)
     max_seconds: float | None = Field(None, gt=0)
-    target: float = Field(64.0, ge=1.0, le=254.0)
+    target: TargetBrightness = 64.0
     params: dict[str, dict[str, Any]] = Field(default_factory=dict)
 
     @field_validator("modes")

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from lightwell.backend.evaluate.metrics import summarize
 from lightwell.backend.evaluate.results import RunMetrics
 from lightwell.backend.evaluate.run import run_scenario
+from lightwell.controllers.base import TargetBrightness
 from lightwell.hardware.sim.variant import CameraVariant
 
 
@@ -34,7 +35,7 @@ class RunSpec(BaseModel):
     cameras: int = Field(4, ge=1, le=16)
     resolution: tuple[int, int] = (400, 276)
     seconds: float | None = Field(None, gt=0)
-    target: float = Field(64.0, ge=1.0, le=254.0)
+    target: TargetBrightness = 64.0
     scene_file: str | None = None
     stack_dir: Path | None = None
 

@@ -4,8 +4,10 @@ Start-up: :func:`open_database` (engine, integrity check, schema creation/migrat
 running by a crash marked aborted). The loop's telemetry goes through a :class:`BatchWriter`;
 the REST API reads through the query functions below.
 
-Errors: bad arguments raise ``ValueError`` naming the field; :class:`NotFoundError` (404),
-:class:`RunConflictError` (409), :class:`IntegrityCheckError` (the file is damaged).
+Errors: bad arguments raise :class:`~lightwell.controllers.field_error.FieldError` (a
+``ValueError``) naming the argument (pydantic checks them: :mod:`.arguments`);
+:class:`NotFoundError` (404), :class:`RunConflictError` (409), :class:`IntegrityCheckError`
+(the file is damaged).
 """
 
 from lightwell.backend.storage.calibrations import (

@@ -27,6 +27,7 @@ from sqlmodel import SQLModel
 from lightwell.backend.storage import models
 from lightwell.backend.storage.errors import IntegrityCheckError
 from lightwell.backend.storage.models import CameraSampleRow, EventRow, LightSampleRow, Run
+from lightwell.controllers.field_error import FieldError
 
 log = logging.getLogger(__name__)
 
@@ -76,14 +77,15 @@ def create_db(url: str, *, busy_timeout_ms: int = DEFAULT_BUSY_TIMEOUT_MS,
     too. Other URLs (``postgresql://...``) get a plain engine with ``pool_pre_ping``.
     """
     if not isinstance(url, str) or not url.strip():
-        raise ValueError("url: expected a non-empty SQLAlchemy URL")
+        raise FieldError("url", "expected a non-empty SQLAlchemy URL")
     try:
         parsed = make_url(url)
     except Exception as exc:  # sqlalchemy.exc.ArgumentError
-        raise ValueError(f"url: cannot parse {url!r}: {exc}") from exc
+        raise FieldError("url", f"cannot parse {url!r}: {exc}") from exc
     if isinstance(busy_timeout_ms, bool) or not isinstance(busy_timeout_ms, int) \
             or busy_timeout_ms < 0:
-        raise ValueError(f"busy_timeout_ms: expected an integer >= 0, got {busy_timeout_ms!r}")
+        raise FieldError("busy_timeout_ms",
+                         f"expected an integer >= 0, got {busy_timeout_ms!r}")
     if parsed.get_backend_name() != "sqlite":
         return create_engine(url, echo=echo, pool_pre_ping=True)
 

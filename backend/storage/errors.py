@@ -1,4 +1,5 @@
-"""Storage exceptions. Bad arguments raise plain ``ValueError`` naming the field."""
+"""Storage exceptions. Bad arguments raise :class:`~lightwell.controllers.field_error.FieldError`
+(a ``ValueError``) naming the argument."""
 
 from __future__ import annotations
 

@@ -13,15 +13,18 @@ and kind.
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal, get_args
 
 from sqlalchemy import JSON, CheckConstraint, Column, Index, Text, text
 from sqlalchemy.types import DateTime, TypeDecorator
 from sqlmodel import Field, SQLModel
 
-RUN_STATUSES = ("running", "completed", "aborted")
-EVENT_LEVELS = ("info", "warning", "error")
-CALIBRATION_KINDS = ("response", "vignette")
+RunStatus = Literal["running", "completed", "aborted"]
+EventLevel = Literal["info", "warning", "error"]
+CalibrationKind = Literal["response", "vignette"]
+RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
+EVENT_LEVELS: tuple[str, ...] = get_args(EventLevel)
+CALIBRATION_KINDS: tuple[str, ...] = get_args(CalibrationKind)
 
 
 def utcnow() -> datetime:

@@ -3,38 +3,48 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Annotated, Literal, get_args
 
+from pydantic import Field
 from sqlalchemy import Engine, func
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
-from lightwell.backend.storage import _validate as v
+from lightwell.backend.storage.arguments import (
+    JsonObject,
+    Key,
+    Limit,
+    Offset,
+    OneOf,
+    RowId,
+    Text,
+    validated,
+)
 from lightwell.backend.storage.db import for_writing
 from lightwell.backend.storage.errors import NotFoundError, RunConflictError
 from lightwell.backend.storage.models import Run, utcnow
 
-END_STATUSES = ("completed", "aborted")
+EndStatus = Literal["completed", "aborted"]
+END_STATUSES: tuple[str, ...] = get_args(EndStatus)
+Status = Annotated[str, OneOf(EndStatus)]
+#: A run's target brightness as stored: any brightness B (the control state bounds the target).
+StoredTarget = Annotated[float, Field(ge=0.0, le=255.0)]
 
 
-def start_run(engine: Engine, name: str, mode: str, target: float | None,
-              rig_config: dict[str, Any], controller_config: dict[str, Any]) -> Run:
+@validated
+def start_run(engine: Engine, name: Text, mode: Key, target: StoredTarget | None,
+              rig_config: JsonObject, controller_config: JsonObject) -> Run:
     """Record a new running run. Raises :class:`RunConflictError` when one is running already.
 
     The database enforces "one running run" with a partial unique index, so two processes
     racing to start cannot both succeed.
     """
-    v.text_field("name", name)
-    v.text_field("mode", mode, max_len=64)
-    target_brightness = None if target is None else v.number("target", target, lo=0.0, hi=255.0)
-    v.json_object("rig_config", rig_config)
-    v.json_object("controller_config", controller_config)
     running = current_run(engine)
     if running is not None:
         raise RunConflictError(f"run {running.id} ({running.name!r}) is running; stop it "
                                "before starting another")
     with Session(engine, expire_on_commit=False) as session:
-        run = Run(name=name, mode=mode, target_brightness=target_brightness, status="running",
+        run = Run(name=name, mode=mode, target_brightness=target, status="running",
                   rig_config=rig_config, controller_config=controller_config)
         session.add(run)
         try:
@@ -46,11 +56,10 @@ def start_run(engine: Engine, name: str, mode: str, target: float | None,
         return run
 
 
-def stop_run(engine: Engine, run_id: int, status: str = "completed",
+@validated
+def stop_run(engine: Engine, run_id: RowId, status: Status = "completed",
              ended_at: datetime | None = None) -> Run:
     """End a running run as ``completed`` (or ``aborted``)."""
-    v.integer("run_id", run_id, lo=1)
-    v.choice("status", status, END_STATUSES)
     with Session(for_writing(engine), expire_on_commit=False) as session:
         run = session.get(Run, run_id)
         if run is None:
@@ -65,8 +74,8 @@ def stop_run(engine: Engine, run_id: int, status: str = "completed",
         return run
 
 
-def get_run(engine: Engine, run_id: int) -> Run | None:
-    v.integer("run_id", run_id, lo=1)
+@validated
+def get_run(engine: Engine, run_id: RowId) -> Run | None:
     with Session(engine, expire_on_commit=False) as session:
         return session.get(Run, run_id)
 
@@ -77,9 +86,9 @@ def current_run(engine: Engine) -> Run | None:
         return session.exec(select(Run).where(Run.status == "running")).first()
 
 
-def list_runs(engine: Engine, limit: int = 100, offset: int = 0) -> list[Run]:
+@validated
+def list_runs(engine: Engine, limit: Limit = 100, offset: Offset = 0) -> list[Run]:
     """Runs, newest first."""
-    limit, offset = v.paging(limit, offset)
     with Session(engine, expire_on_commit=False) as session:
         query = select(Run).order_by(Run.started_at.desc(), Run.id.desc())
         return list(session.exec(query.limit(limit).offset(offset)))

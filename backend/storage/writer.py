@@ -37,6 +37,8 @@ from sqlalchemy import Engine, insert
 from sqlalchemy.exc import DBAPIError, IntegrityError, StatementError
 from sqlmodel import SQLModel
 
+from lightwell.controllers.field_error import FieldError
+
 log = logging.getLogger(__name__)
 
 Row = tuple[Any, dict[str, Any]]  # (table, column values)
@@ -73,13 +75,13 @@ class BatchWriter:
                  capacity: int = 100_000, max_backoff_s: float = 2.0,
                  on_error: Callable[[str], None] | None = None, start: bool = True) -> None:
         if not flush_interval_s > 0:
-            raise ValueError("flush_interval_s: must be > 0")
+            raise FieldError("flush_interval_s", "must be > 0")
         if flush_interval_s > 0.5:
-            raise ValueError("flush_interval_s: must be <= 0.5 so a crash loses under 1 s")
+            raise FieldError("flush_interval_s", "must be <= 0.5 so a crash loses under 1 s")
         if capacity < 1:
-            raise ValueError("capacity: must be >= 1")
+            raise FieldError("capacity", "must be >= 1")
         if max_backoff_s < flush_interval_s:
-            raise ValueError("max_backoff_s: must be >= flush_interval_s")
+            raise FieldError("max_backoff_s", "must be >= flush_interval_s")
         self._engine = engine
         self.flush_interval_s = flush_interval_s
         self.capacity = capacity
