@@ -8,6 +8,7 @@ import secrets
 import socket
 import sys
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -17,8 +18,9 @@ from lightwell.backend.settings import GENERATE, Settings
 log = logging.getLogger("lightwell")
 
 
-def load_settings(**overrides: object) -> Settings:
-    """Settings from LIGHTWELL_* variables; a bad value names the variable."""
+def load_settings(**overrides: Any) -> Settings:
+    """Settings from LIGHTWELL_* variables; a bad value names the variable. ``overrides`` are
+    raw values (``None``: not given) that Settings validates like the variables."""
     try:
         return Settings(**{k: v for k, v in overrides.items() if v is not None})
     except ValidationError as exc:

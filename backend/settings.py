@@ -36,7 +36,10 @@ def token_bits(token: str) -> float:
 
 
 class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix="LIGHTWELL_", extra="ignore")
+    # validate_by_name: `database_url` (whose validation alias names the variables) is also
+    # accepted by its name as a keyword, like every other field
+    model_config = SettingsConfigDict(env_prefix="LIGHTWELL_", extra="ignore",
+                                      validate_by_name=True)
 
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=1, le=65535)

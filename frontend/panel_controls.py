@@ -21,6 +21,7 @@ import viser
 from lightwell.backend.control_state import ControlState
 from lightwell.backend.operator_view import OperatorView
 from lightwell.controllers import registry
+from lightwell.controllers.base import TARGET_MAX, TARGET_MIN
 from lightwell.frontend._common import PERCENT, US_PER_MS, set_value
 
 MANUAL = "manual"
@@ -50,7 +51,7 @@ class ControlsPanel:
         self.view, self.notify = view, notify
         gui, st, lim = server.gui, view.state, view.limits
         self.mode = gui.add_dropdown("Mode", tuple(registry.names()), initial_value=st.mode)
-        self.target = gui.add_slider("Target B", min=1, max=254, step=1,
+        self.target = gui.add_slider("Target B", min=TARGET_MIN, max=TARGET_MAX, step=1,
                                      initial_value=st.target_brightness,
                                      hint="The brightness B (0–255) the cameras are driven to")
         self.target_reason = gui.add_markdown("", visible=False)

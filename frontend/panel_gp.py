@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import viser
+from viser import uplot
 
 from lightwell.backend.telemetry import Diagnostics
 from lightwell.controllers.bracket_fit import Fit
@@ -106,8 +107,8 @@ def fit_arrays(fit: FitLike, levels: list[str],
     return (x, out_mean, out_hi, out_lo, span, out_chosen, *per_level)
 
 
-def fit_series(levels: list[str]) -> tuple[dict, ...]:
-    series: list[dict] = [x_series("e (ms)"), line("posterior mean", MEAN_COLOUR, width=2),
+def fit_series(levels: list[str]) -> tuple[uplot.Series, ...]:
+    series: list[uplot.Series] = [x_series("e (ms)"), line("posterior mean", MEAN_COLOUR, width=2),
                           line("mean + 2σ", BAND_COLOUR, width=1),
                           line("mean − 2σ", BAND_COLOUR, width=1),
                           {"label": "range", "width": 0, "points": {"show": False}},

@@ -206,7 +206,7 @@ async def _relay_ws(websocket: WebSocket, port: int, check_token: TokenCheck | N
     offered = list(websocket.scope.get("subprotocols") or [])
     try:
         upstream = await websockets.connect(
-            f"ws://127.0.0.1:{port}/", subprotocols=offered or None,  # type: ignore[arg-type]
+            f"ws://127.0.0.1:{port}/", subprotocols=offered or None,
             additional_headers=secret or None,
             max_size=None, compression=None, open_timeout=10, ping_interval=None)
     except (OSError, websockets.WebSocketException, TimeoutError):

@@ -9,12 +9,17 @@ import psutil
 from lightwell.backend.bench.loadgen import cpu_hogs, run_load, served, status
 from lightwell.backend.bench.registry import BenchResult, benchmark
 
+
+def _resolution(text: str) -> tuple[int, int]:
+    width, height = (int(v) for v in text.split("x"))
+    return width, height
+
+
 #: The simulated rig's resolution for these benchmarks (``LIGHTWELL_BENCH_RESOLUTION``, WxH):
 #: four 1604×1100 cameras cost about 1.2 cores of rendering alone at 30 Hz on this 2-core
 #: machine, which would leave nothing for the API; rendering is the simulator's cost, not the
 #: service's. The WebSocket clients subscribe to status and events (10 Hz each, coalesced).
-RESOLUTION = tuple(int(v) for v in os.environ.get("LIGHTWELL_BENCH_RESOLUTION", "802x550")
-                   .split("x"))
+RESOLUTION = _resolution(os.environ.get("LIGHTWELL_BENCH_RESOLUTION", "802x550"))
 
 
 def _service_rss_mb(base_pid: int) -> float:

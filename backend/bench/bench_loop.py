@@ -42,6 +42,7 @@ def _state() -> ControlState:
 @benchmark("loop-overhead-4x1604x1100", target="<= 8 ms per cycle (4 cameras, 30 Hz)")
 def loop_overhead() -> BenchResult:
     rig = build_rig("dark-conduit", cameras=4, resolution=(1604, 1100))
+    assert isinstance(rig.light, SimLight)  # the scenario's LED bar
     loop = ControlLoop({c.camera_id: c for c in rig.cameras}, rig.light, rig.clock, _state(),
                        ExposureLimits(), lambda _msg: None)
     with worker_priority() as priority:
@@ -56,6 +57,7 @@ def recorded_frames(cameras: int, resolution: tuple[int, int], per_camera: int =
                     ) -> dict[str, list[np.ndarray]]:
     """Raw BayerRG8 frames of the dark conduit rendered once (LED at 0.4, 6000 µs / 12 dB)."""
     rig = build_rig("dark-conduit", cameras=cameras, resolution=resolution)
+    assert isinstance(rig.light, SimLight)  # the scenario's LED bar
     rig.light.set_duty(0.4)
     settings = CameraSettings(6000.0, 12.0)
     out = {cam.camera_id: [cam.render_raw(i, settings) for i in range(per_camera)]

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, Literal
+
 import cv2
 import numpy as np
 
@@ -20,10 +23,11 @@ def _textured(shape: tuple[int, int]) -> np.ndarray:
     return np.clip(blobs + rng.normal(0, 10, shape), 0, 255).astype(np.uint8)
 
 
-def _brightness_bench(method: str, full: np.ndarray, reference) -> BenchResult:  # type: ignore[no-untyped-def]
-    fast_ms = median_ms(lambda: brightness(full, method), repeats=200)  # type: ignore[arg-type]
+def _brightness_bench(method: Literal["mean", "median"], full: np.ndarray,
+                      reference: Callable[[np.ndarray], Any]) -> BenchResult:
+    fast_ms = median_ms(lambda: brightness(full, method), repeats=200)
     ref_ms = median_ms(lambda: reference(full), repeats=10, warmup=1)
-    diff = abs(brightness(full, method) - float(reference(full)))  # type: ignore[arg-type]
+    diff = abs(brightness(full, method) - float(reference(full)))
     return BenchResult(median_ms=fast_ms, reference_median_ms=ref_ms, max_abs_diff=diff)
 
 

@@ -28,8 +28,9 @@ RATE_HZ = 30.0
 RIG_RECORDS_PER_S = CAMERAS * RATE_HZ + RATE_HZ
 
 
-def _records(run_id: int, frames: int, t0_s: float = 0.0) -> list:
-    out: list = []
+def _records(run_id: int, frames: int, t0_s: float = 0.0
+             ) -> list[CameraSampleRow | LightSampleRow]:
+    out: list[CameraSampleRow | LightSampleRow] = []
     for i in range(frames):
         t_s = t0_s + i / RATE_HZ
         for c in range(CAMERAS):
@@ -47,6 +48,7 @@ def bench_storage_write() -> BenchResult:
         opened = open_database(f"sqlite:///{Path(tmp) / 'bench.db'}")
         engine = opened.engine
         run = start_run(engine, "bench", "pid-consensus", 64.0, {}, {})
+        assert run.id is not None  # committed: the database gave it its key
         frames_per_flush = round(RATE_HZ * 0.25)
         writer = BatchWriter(engine, start=False)  # flush() writes inline: time one batch
         batch = _records(run.id, frames_per_flush)
@@ -95,6 +97,7 @@ def bench_storage_size_24h() -> BenchResult:
         path = Path(tmp) / "bench.db"
         engine = open_database(f"sqlite:///{path}").engine
         run = start_run(engine, "bench", "pid-consensus", 64.0, {}, {})
+        assert run.id is not None  # committed: the database gave it its key
         writer = BatchWriter(engine, capacity=hour_frames * (CAMERAS + 1) + 1)
         start = time.perf_counter()
         for chunk in range(0, hour_frames, 9000):

@@ -9,6 +9,7 @@ references of :mod:`lightwell.backend.evaluate.reference` are), under the run's 
 
 from __future__ import annotations
 
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,6 +19,7 @@ from lightwell.backend.evaluate.run import scenario_limits
 from lightwell.backend.loop.observe import Observer
 from lightwell.controllers import metrics
 from lightwell.controllers.types import CameraSettings
+from lightwell.hardware.sim.light import SimLight
 from lightwell.hardware.sim.scenarios import build_rig
 
 if TYPE_CHECKING:
@@ -30,19 +32,21 @@ def least_feasible_duty(scenario: str, *, cameras: int = 4,
                         times_s: tuple[float, ...] = (2.0, 6.0, 10.0)) -> float:
     rig = build_rig(scenario, cameras=cameras, resolution=resolution, seed=seed,
                     variant=variant)
-    if rig.light is None:
+    light = rig.light
+    if light is None:
         raise ValueError(f"scenario {scenario!r} has no light")
+    assert isinstance(light, SimLight)  # a simulated scenario's light
     lim = scenario_limits(scenario)
     cap = CameraSettings(lim.exposure_max_us, lim.gain_max_db)
     observer = Observer()
 
     def dimmest(duty: float, index: int) -> float:
-        rig.light.set_duty(duty)
+        light.set_duty(duty)
         values = []
         for cam in rig.cameras:
             luma = evaluation_luma(
                 cam.noiseless_raw(index, cap), cam.bit_depth,
-                correct=lambda raw, c=cam.camera_id: observer.corrected_raw(c, raw))
+                correct=partial(observer.corrected_raw, cam.camera_id))
             values.append(metrics.brightness(luma))
         return min(values)
 

@@ -216,8 +216,9 @@ def summarize(trace: Trace) -> RunMetrics:
                 band_osc.append(oscillations(b, trace.target))
                 band_steady.append(float(np.mean(np.abs(b[-max(1, len(b) // 4):]
                                                         - trace.target))))
-        all_settled = all(a is not None for a in settled_at)
-        steady_from = max(a for a in settled_at) if all_settled and settled_at else i0
+        settled_cycles = [a for a in settled_at if a is not None]
+        all_settled = len(settled_cycles) == len(settled_at)
+        steady_from = max(settled_cycles) if all_settled and settled_cycles else i0
         sp, lo = _spread(series, steady_from, i1)
         spreads += sp
         left_out += lo
@@ -229,10 +230,10 @@ def summarize(trace: Trace) -> RunMetrics:
                                                           strict=True)])
         seg_black = np.concatenate([s.black[i] for s, i in zip(series.values(), seg_idx,
                                                               strict=True)])
-        times = [c.settle_ms for c in cam_segs]
+        times = [c.settle_ms for c in cam_segs if c.settle_ms is not None]  # all, if settled
         segs.append(SegmentMetrics(
             start_s=float(t_event), end_s=float(trace.t_s[i1 - 1]), settled=all_settled,
-            settle_ms=max(times) if all_settled and times else None,  # type: ignore[type-var]
+            settle_ms=max(times) if all_settled and times else None,
             exposure_error_stops_median=med, exposure_error_stops_p95=p95,
             saturated_pct=_pct(seg_sat), black_pct=_pct(seg_black), cameras=cam_segs))
     settled = all(s.settled for s in segs)
@@ -245,7 +246,9 @@ def summarize(trace: Trace) -> RunMetrics:
                    for p in probes]
     unreachable = [r.target_reachable is False for r in refs]
     steady_total = len(spreads) + left_out if len(cams) > 1 else 0
-    band_ok = all(v is not None for v in band_settle)
+    band_times = [v for v in band_settle if v is not None]
+    band_ok = len(band_times) == len(band_settle)
+    seg_times = [s.settle_ms for s in segs if s.settle_ms is not None]  # all, if settled
     orb = orb_stats(trace.grid_lumas, _grid_instants(trace), cams)
     # in grid order, not arrival order: the sum of floats must not depend on thread timing
     grads = [metrics.gradient_magnitude(im, GRADIENT_DOWNSAMPLE)
@@ -255,7 +258,7 @@ def summarize(trace: Trace) -> RunMetrics:
     n_std = np.mean([np.count_nonzero(trace.standard[c]) for c in cams])
     return RunMetrics(
         settled=settled,
-        settle_ms=max(s.settle_ms for s in segs) if settled and segs else None,  # type: ignore
+        settle_ms=max(seg_times) if settled and seg_times else None,
         exposure_error_stops_median=med, exposure_error_stops_p95=p95,
         gradient_error_stops_median=grad_med,
         saturated_pct=_pct(np.concatenate(sat)) if sat else None,
@@ -264,8 +267,8 @@ def summarize(trace: Trace) -> RunMetrics:
         target_unreachable_pct=_pct(np.asarray(unreachable, float))
         if trace.seeks_target else None,
         band_settled=band_ok if trace.seeks_target else None,
-        band_settle_ms=max(band_settle) if trace.seeks_target and band_ok and band_settle
-        else None,  # type: ignore[type-var]
+        band_settle_ms=max(band_times) if trace.seeks_target and band_ok and band_times
+        else None,
         band_overshoot_pct=max(band_over) if band_over else None,
         band_steady_error_levels=float(np.mean(band_steady)) if band_steady else None,
         band_oscillations=max(band_osc) if band_osc else None,

@@ -105,7 +105,7 @@ def match_count(a: tuple[list[cv2.KeyPoint], np.ndarray | None],
 def orb_stats(lumas: Mapping[str, Mapping[int, np.ndarray]], instants: range,
               cameras: list[str]) -> OrbStats:
     """Detection and tracking counts over ``instants`` for every camera in ``cameras``."""
-    orb = cv2.ORB_create(nfeatures=ORB_FEATURE_CAP, fastThreshold=10)
+    orb = cv2.ORB.create(nfeatures=ORB_FEATURE_CAP, fastThreshold=10)
     detected: list[int] = []
     tracked: list[int] = []
     for cam in cameras:

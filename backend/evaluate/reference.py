@@ -224,7 +224,7 @@ class ReferenceFinder:
         if warm and last is not None:
             at = last.for_mode(self.seeks_target).ev_us
             self.probe(index, at)
-            if np.array_equal(self._raws[at], self._last_raw):
+            if self._last_raw is not None and np.array_equal(self._raws[at], self._last_raw):
                 return replace(last, t_s=t_s, index=index)
         near = last if warm else None
         gradient = self.gradient_ev(index, near.gradient.ev_us if near else None)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -173,7 +174,7 @@ def run_scenario(
         finder = ReferenceFinder(
             cam, limits, target=target, seeks_target=seeks_target,
             method=state.brightness_method,
-            correct=lambda raw, c=cam.camera_id: ref_observer.corrected_raw(c, raw))
+            correct=partial(ref_observer.corrected_raw, cam.camera_id))
         floor[cam.camera_id] = finder.measure_floor(0)
         taps[cam.camera_id] = ReferenceTap(cam, finder, every_s=REFERENCE_EVERY_S,
                                            event_times_s=all_events)

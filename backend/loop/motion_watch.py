@@ -125,7 +125,7 @@ class MotionWatch:
                 and now_s - self.given_at_s <= self.settings.given_timeout_s)
 
     def cameras(self, now_s: float, limits: ExposureLimits) -> dict[str, CameraMotion]:
-        out = {}
+        out: dict[str, CameraMotion] = {}
         for cam_id in sorted(set(self._fields) | set(self._flow)):
             given = None
             if self.given is not None and cam_id in self._fields:
@@ -138,6 +138,8 @@ class MotionWatch:
             if est is not None and est.last_time_s is not None \
                     and now_s - est.last_time_s <= self.settings.estimate_timeout_s:
                 estimated = est.speed_px_s
+            source: Source
+            speed: float | None
             if given is not None and self._given_fresh(now_s):
                 source, speed = "given", given
             elif estimated is not None:

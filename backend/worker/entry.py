@@ -12,12 +12,14 @@ from __future__ import annotations
 from typing import Any
 
 
-def worker_entry(*args: Any) -> None:
+def worker_entry(rig_json: str, state_json: str, settings_json: str, telemetry_q: Any,
+                 command_q: Any, heartbeat: Any) -> None:
     """Raise the priority, then run :func:`lightwell.backend.worker.process.worker_main` with
-    ``args``."""
+    these arguments."""
     from lightwell.backend.worker.priority import raise_priority
 
     priority = raise_priority()
     from lightwell.backend.worker.process import worker_main
 
-    worker_main(*args, priority=priority)
+    worker_main(rig_json, state_json, settings_json, telemetry_q, command_q, heartbeat,
+                priority=priority)
