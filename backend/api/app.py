@@ -11,7 +11,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -78,7 +78,7 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
                            allow_headers=["Authorization", "Content-Type"])
 
     @app.exception_handler(StarletteHTTPException)
-    async def _bad_body(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _bad_body(request: Request, exc: StarletteHTTPException) -> Response:
         if exc.status_code == 400:  # an unparseable body: report it like any other bad input
             return JSONResponse({"detail": [{"loc": ["body"], "msg": str(exc.detail),
                                              "type": "body_invalid"}]}, status_code=422)

@@ -16,6 +16,7 @@ router = APIRouter(tags=["calibrations"])
 
 
 def cal_out(c: storage.Calibration) -> CalibrationOut:
+    assert c.id is not None  # a stored calibration
     return CalibrationOut(id=c.id, camera_id=c.camera_id, kind=c.kind,
                           created_at=c.created_at.isoformat(), active=c.active, notes=c.notes)
 
