@@ -225,6 +225,26 @@ def calibrate(
     typer.echo(f"stored {kind} calibration {cal.id} for {camera} (active) in {settings.url()}")
 
 
+@app.command("capture-scene")
+def capture_scene(
+    camera: str = typer.Option(..., "--camera", help="camera id in the rig file"),
+    rig: str = typer.Option(None, "--rig", help="rig TOML file (default: the simulated rig)"),
+    out: str = typer.Option(None, "--out", help="file to write, .hdr (Radiance RGBE) or .exr "
+                            "(default: <data dir>/scenes/<camera>-<UTC time>.hdr)"),
+    fmt: str = typer.Option(None, "--format", help="hdr or exr (default: --out's suffix, "
+                            "else hdr)"),
+    step_stops: float = typer.Option(1.0, "--step-stops", min=0.5, max=4.0,
+                                     help="bracket step across the rig's exposure limits"),
+) -> None:
+    """Bracket one camera across the rig's exposure limits, merge a radiance map with its
+    calibrated response (Debevec & Malik; recovered from the stack when it has none) and write
+    it with a JSON geometry sidecar, for `lightwell evaluate --scene FILE`. The service must be
+    stopped (while it runs: POST /api/v1/cameras/{id}/capture-scene)."""
+    from lightwell.backend.scene_command import run_capture_scene
+
+    run_capture_scene(camera, rig, out, fmt, step_stops)
+
+
 @app.command()
 def sweep(
     matrix: str = typer.Option("smoke", "--matrix", help="evaluation matrix (smoke, default, "
@@ -268,6 +288,18 @@ def tune(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     raise typer.Exit(code)
+
+
+@app.command()
+def export(
+    run: int = typer.Argument(..., help="run id"),
+    fmt: str = typer.Option("mcap", "--format", help="file format: mcap (Foxglove)"),
+    out: str = typer.Option(None, "--out", help="file to write (default: run-<id>.mcap)"),
+) -> None:
+    """Export a run (recorded frames, light samples, events) as a file, e.g. MCAP for Foxglove."""
+    from lightwell.backend.export_command import run_export
+
+    raise typer.Exit(run_export(run, fmt, out))
 
 
 def main() -> None:

@@ -19,6 +19,7 @@ from lightwell.backend.control_state import ControlState, updated_state
 from lightwell.backend.hub import TelemetryHub
 from lightwell.backend.loop.motion_watch import MotionReport
 from lightwell.backend.recorder import Recorder
+from lightwell.backend.recording import FramePruner, Recording
 from lightwell.backend.rig import RigConfig
 from lightwell.backend.settings import Settings
 from lightwell.backend.state_file import load_state, save_state
@@ -74,7 +75,7 @@ def open_configured_database(settings: Settings) -> storage.OpenedDatabase:
     except Exception:  # sqlalchemy.exc.ArgumentError: not even a URL
         shown = "<unparseable URL>"
     try:
-        return storage.open_database(url)
+        return storage.open_database(url, robot_id=settings.robot_id)
     except storage.IntegrityCheckError:
         raise
     except (SQLAlchemyError, ValueError, ImportError, OSError) as exc:
@@ -97,8 +98,10 @@ class Service:
             storage.create_db(settings.url(), busy_timeout_ms=WRITER_BUSY_TIMEOUT_MS)
             if storage.is_sqlite(self.engine) else self.engine)
         self.writer = storage.BatchWriter(self._writer_engine, on_error=self._storage_error)
+        self.robot_id = settings.robot_id  # this service's robot: its runs, rows, calibrations
         self.pruner = Pruner(self.engine, RetentionPolicy(settings.retention_idle_s,
-                                                          settings.retention_run_days))
+                                                          settings.retention_run_days),
+                             robot_id=self.robot_id)
         self.storage_error: str | None = None
         self.rejected_commands = 0  # commands the worker refused (command-rejected events)
         self.control_rejected: str | None = None  # why the worker does not run self.state
@@ -112,7 +115,7 @@ class Service:
         self.started_s = time.time()
         self._closers: list[Callable[[], None]] = []
         self._closed = False
-        self.recorder = Recorder(self.engine, self.writer)
+        self.recorder = Recorder(self.engine, self.writer, self.robot_id)
         self.hub.subscribe(self.recorder.record)
         self.hub.subscribe(self._follow_worker)
         if restored is not None:
@@ -129,8 +132,12 @@ class Service:
                                f"run {run_id} was still running at the last shutdown: aborted")
         self.supervisor = Supervisor(rig, self.state, self.hub.publish,
                                      heartbeat_timeout_s=settings.heartbeat_timeout_s)
+        self.recording = Recording(self.supervisor.send, settings)  # frames of runs (recording.py)
+        self.frame_pruner = FramePruner(self.engine, settings.data_dir,
+                                        settings.retention_run_days)
+        self.on_close(self.frame_pruner.stop)
         for cam in rig.camera_ids:
-            active = storage.active_calibration(self.engine, cam, "vignette")
+            active = storage.active_calibration(self.engine, cam, "vignette", self.robot_id)
             if active is not None and self._calibration_ok(active):
                 self._use_calibration(active)
         self.storage_watch = StorageWatch(
@@ -199,11 +206,13 @@ class Service:
         run = self.recorder.start_run(name, self.state.mode, self.state.target_brightness,
                                       rig_config=self.rig.model_dump(mode="json"),
                                       controller_config=self.state.model_dump(mode="json"))
+        self.recording.start(run.id)
         self._record_event("info", "run-start", f"run {run.id} '{name}' started")
         return run
 
     def stop_run(self, status: str = "completed") -> storage.Run:
         run = self.recorder.stop_run(status)
+        self.recording.stop()
         self._record_event("info", "run-stop", f"run {run.id} {status}")
         return run
 
@@ -216,8 +225,12 @@ class Service:
         self.supervisor.send(Calibrate(camera_id, cast(CalibrationKind, kind)))
 
     def activate_calibration(self, calibration_id: int) -> storage.Calibration:
-        """Make a stored calibration active; FieldError ("data: ...") if it does not parse."""
+        """Make a stored calibration of this robot active; FieldError ("data: ...") if it does
+        not parse, ("calibration_id: ...") if it is another robot's (its cameras are not ours)."""
         cal = storage.get_calibration(self.engine, calibration_id)
+        if cal is not None and cal.robot_id != self.robot_id:
+            raise FieldError("calibration_id", f"calibration {calibration_id} is of robot "
+                             f"{cal.robot_id}, not of this one ({self.robot_id})")
         if cal is not None and not self._calibration_ok(cal):
             raise FieldError("data", f"calibration {calibration_id} is corrupt; not activated")
         cal = storage.activate_calibration(self.engine, calibration_id)
@@ -280,7 +293,8 @@ class Service:
 
         def store(engine: Any) -> storage.Calibration:  # retried by the writer while refused
             return storage.add_calibration(engine, msg.camera_id, msg.kind, msg.data,
-                                           activate=True, notes=msg.notes)
+                                           activate=True, notes=msg.notes,
+                                           robot_id=self.robot_id)
 
         def stored(cal: storage.Calibration) -> None:
             self._use_calibration(cal)
@@ -322,6 +336,7 @@ class Service:
         st: LoopStatus | None = self.hub.status
         w = self.writer.stats()
         return ServiceStatus(
+            robot_id=self.robot_id,
             worker=WorkerStatus(
                 state=self.supervisor.worker_state, pid=self.supervisor.pid,
                 restarts=self.supervisor.restarts,

@@ -12,6 +12,8 @@ from typing import Annotated
 from pydantic import AliasChoices, Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from lightwell.backend.robot_id import ROBOT_ID_MAX, ROBOT_ID_RULE, check_robot_id, default_robot_id
+
 MIN_TOKEN_BITS = 128
 GENERATE = "generate"  # LIGHTWELL_API_TOKEN=generate: `lightwell serve` makes one per start
 _CLASSES = (string.ascii_lowercase, string.ascii_uppercase, string.digits, "-_",
@@ -48,6 +50,11 @@ class Settings(BaseSettings):
         None, validation_alias=AliasChoices("LIGHTWELL_DATABASE_URL", "DATABASE_URL"),
         description="any SQLAlchemy URL; default: SQLite in data_dir",
     )
+    robot_id: str = Field(
+        default_factory=default_robot_id,
+        description=f"which robot this service is, stamped on its runs, samples, events and "
+        f"calibrations (a fleet may share one PostgreSQL database): 1-{ROBOT_ID_MAX} "
+        f"{ROBOT_ID_RULE}; default: the host name")
     api_token: SecretStr | None = Field(
         None, description="bearer token for every endpoint but /health and /ready (and the "
         "dashboard); at least 128 bits, e.g. `openssl rand -hex 16`")
@@ -74,11 +81,22 @@ class Settings(BaseSettings):
         900.0, ge=0, description="samples outside any run are kept this long (s)")
     retention_run_days: float | None = Field(
         None, gt=0, description="samples of runs are kept this long (days); unset: kept")
+    recording_budget_mb: float = Field(
+        2048.0, gt=0, description="most a run's recorded frames may take on disk (MB); past it "
+        "recording of that run stops with a warning event")
+    recording_rate_hz: float = Field(
+        2.0, gt=0, le=60, description="frames recorded per camera per second while a run runs")
+    recording: bool = Field(True, description="record frames of runs (PUT /api/v1/recording)")
 
     @field_validator("database_url", "rig", "retention_run_days", mode="before")
     @classmethod
     def _empty_is_unset(cls, value: object) -> object:
         return None if value == "" else value
+
+    @field_validator("robot_id")
+    @classmethod
+    def _robot_id(cls, value: str) -> str:
+        return check_robot_id(value)
 
     @field_validator("api_token", "read_token", mode="before")
     @classmethod

@@ -46,6 +46,8 @@ class SubscriberStatus(BaseModel):
 
 
 class ServiceStatus(BaseModel):
+    robot_id: str = Field(description="this service's robot (LIGHTWELL_ROBOT_ID); run_id is "
+                          "its running run")
     worker: WorkerStatus
     mode: str
     control: dict[str, Any]

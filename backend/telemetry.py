@@ -156,3 +156,25 @@ class CalibrationResult(Telemetry):
     data: str = ""
     notes: str = ""
     error: str | None = None
+
+
+@dataclass
+class FrameRecorded(Telemetry):
+    """A frame the worker's frame writer has written to disk (loop/frame_tap.py): a FrameRow.
+    ``run_id`` is the run the frame was recorded for (frames are written after the loop has
+    moved on, possibly after that run stopped); paths are relative to the run's frame folder."""
+
+    topic: ClassVar[str] = "frame"
+    run_id: int | None = None
+    camera_id: str = ""
+    sequence: int = 0
+    exposure_us: float = 0.0
+    gain_db: float = 0.0
+    bit_depth: int = 8
+    duty: float | None = None
+    bracket_level: str | None = None
+    standard: bool = True
+    luma_path: str = ""
+    thumbnail_path: str | None = None
+    raw_path: str | None = None
+    size_bytes: int = 0

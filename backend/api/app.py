@@ -21,6 +21,7 @@ from lightwell.backend.api import (
     routes_cameras,
     routes_control,
     routes_motion,
+    routes_recording,
     routes_runs,
     routes_scenes,
     routes_status,
@@ -56,7 +57,7 @@ def create_app(service: Service, *, close_service: bool = True) -> FastAPI:
     app.state.telemetry_encoder = ws.Encoder(service.hub)  # shared by every WebSocket client
     app.include_router(routes_status.router, prefix=PREFIX, dependencies=[KnownQuery])
     for module in (routes_control, routes_cameras, routes_runs, routes_calibrations,
-                   routes_motion, routes_scenes):
+                   routes_motion, routes_scenes, routes_recording):
         app.include_router(module.router, prefix=PREFIX, dependencies=[ReadDep, KnownQuery],
                            responses=AUTH_RESPONSES)
     app.include_router(ws.router)

@@ -8,6 +8,7 @@ from fastapi import APIRouter, HTTPException, Path, Query, status
 
 from lightwell.backend import storage
 from lightwell.backend.api.deps import ServiceDep, TokenDep
+from lightwell.backend.api.routes_runs import RobotQ
 from lightwell.backend.api.schemas import Accepted, CalibrationOut, CaptureIn
 from lightwell.backend.storage.models import CalibrationKind
 from lightwell.controllers.field_error import FieldError
@@ -17,7 +18,7 @@ router = APIRouter(tags=["calibrations"])
 
 def cal_out(c: storage.Calibration) -> CalibrationOut:
     assert c.id is not None  # a stored calibration
-    return CalibrationOut(id=c.id, camera_id=c.camera_id, kind=c.kind,
+    return CalibrationOut(id=c.id, robot_id=c.robot_id, camera_id=c.camera_id, kind=c.kind,
                           created_at=c.created_at.isoformat(), active=c.active, notes=c.notes)
 
 
@@ -26,8 +27,11 @@ def list_calibrations(
     service: ServiceDep,
     camera_id: Annotated[str | None, Query(min_length=1, max_length=64)] = None,
     kind: CalibrationKind | None = None,
+    robot_id: RobotQ = None,
 ) -> list[CalibrationOut]:
-    return [cal_out(c) for c in storage.list_calibrations(service.engine, camera_id, kind)]
+    """Calibrations, newest first: of every robot, or of ``robot_id``."""
+    return [cal_out(c) for c in storage.list_calibrations(service.engine, camera_id, kind,
+                                                          robot_id=robot_id)]
 
 
 @router.get("/calibrations/{calibration_id:int}", responses={404: {}})

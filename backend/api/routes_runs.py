@@ -1,4 +1,7 @@
-"""Runs, samples (JSON or CSV, time range, paging), events."""
+"""Runs, samples (JSON or CSV, time range, paging), events.
+
+Listings cover every robot sharing the database unless ``robot_id`` narrows them; starting and
+stopping a run is this service's robot's."""
 
 from __future__ import annotations
 
@@ -11,6 +14,7 @@ from fastapi.responses import StreamingResponse
 from lightwell.backend import jsonsafe, storage
 from lightwell.backend.api.deps import ServiceDep, TokenDep
 from lightwell.backend.api.schemas import RunIn, RunOut
+from lightwell.backend.robot_id import ROBOT_ID_MAX, ROBOT_ID_PATTERN
 from lightwell.backend.storage.arguments import MAX_LIMIT, Order
 from lightwell.backend.storage.models import EventLevel
 from lightwell.backend.storage.queries import SampleKind
@@ -24,17 +28,24 @@ Offset = Annotated[int, Query(ge=0, le=10**9)]
 TimeS = Annotated[float | None, Query(ge=-1e12, le=1e12)]
 RunId = Annotated[int | None, Query(ge=1, le=2**62)]
 CameraQ = Annotated[str | None, Query(min_length=1, max_length=64)]
+RobotQ = Annotated[str | None, Query(
+    min_length=1, max_length=ROBOT_ID_MAX, pattern=ROBOT_ID_PATTERN,
+    description="only this robot's (several may share the database); default: every robot")]
 
 
 def run_out(run: storage.Run) -> RunOut:
-    return RunOut(id=run.id, name=run.name, started_at=run.started_at.isoformat(),
+    return RunOut(id=run.id, robot_id=run.robot_id, name=run.name,
+                  started_at=run.started_at.isoformat(),
                   ended_at=run.ended_at.isoformat() if run.ended_at else None, mode=run.mode,
                   target_brightness=run.target_brightness, status=run.status)
 
 
 @router.get("/runs", response_model=list[RunOut])
-def list_runs(service: ServiceDep, limit: Limit = 100, offset: Offset = 0) -> list[RunOut]:
-    return [run_out(r) for r in storage.list_runs(service.engine, limit, offset)]
+def list_runs(service: ServiceDep, limit: Limit = 100, offset: Offset = 0,
+              robot_id: RobotQ = None) -> list[RunOut]:
+    """Runs, newest first: of every robot, or of ``robot_id``."""
+    return [run_out(r) for r in storage.list_runs(service.engine, limit, offset,
+                                                  robot_id=robot_id)]
 
 
 @router.post("/runs", response_model=RunOut, status_code=201, dependencies=[TokenDep],
@@ -70,6 +81,7 @@ def samples(
     service: ServiceDep,
     kind: SampleKind = "camera",
     run_id: RunId = None,
+    robot_id: RobotQ = None,
     camera_id: CameraQ = None,
     t_start_s: TimeS = None,
     t_end_s: TimeS = None,
@@ -82,8 +94,8 @@ def samples(
     if kind == "light" and camera_id is not None:
         raise HTTPException(422, detail=[{"loc": ["query", "camera_id"], "type": "value_error",
                                           "msg": "camera_id only applies to kind=camera"}])
-    filters = {"run_id": run_id, "t_start_s": t_start_s, "t_end_s": t_end_s, "limit": limit,
-               "offset": offset}
+    filters = {"run_id": run_id, "robot_id": robot_id, "t_start_s": t_start_s,
+               "t_end_s": t_end_s, "limit": limit, "offset": offset}
     if kind == "camera":
         filters["camera_id"] = camera_id
     chunks = storage.iter_samples(service.engine, kind, **filters)  # validates now
@@ -112,19 +124,21 @@ def _json_array(chunks: Iterator[list[dict[str, Any]]]) -> Iterator[str]:
 
 
 @router.get("/events")
-def events(service: ServiceDep, run_id: RunId = None,
+def events(service: ServiceDep, run_id: RunId = None, robot_id: RobotQ = None,
            level: EventLevel | None = None,
            t_start_s: TimeS = None, t_end_s: TimeS = None, limit: Limit = 1000,
            offset: Offset = 0, order: Order = "desc") -> list[dict[str, Any]]:
     """Events, newest first (``order=asc``: oldest first); ``limit=N`` gives the latest N."""
     return storage.events(service.engine, run_id=run_id, level=level, t_start_s=t_start_s,
-                          t_end_s=t_end_s, limit=limit, offset=offset, order=order)
+                          t_end_s=t_end_s, limit=limit, offset=offset, order=order,
+                          robot_id=robot_id)
 
 
 @router.get("/diagnostics")
-def diagnostics(service: ServiceDep, run_id: RunId = None, t_start_s: TimeS = None,
+def diagnostics(service: ServiceDep, run_id: RunId = None, robot_id: RobotQ = None,
+                t_start_s: TimeS = None,
                 t_end_s: TimeS = None, limit: Annotated[int, Query(ge=1, le=10_000)] = 100,
                 offset: Offset = 0) -> list[dict[str, Any]]:
     """Stored controller diagnostics (PID components, weights, GP fits), one per second."""
     return storage.diagnostics(service.engine, run_id=run_id, t_start_s=t_start_s,
-                               t_end_s=t_end_s, limit=limit, offset=offset)
+                               t_end_s=t_end_s, limit=limit, offset=offset, robot_id=robot_id)

@@ -77,6 +77,7 @@ class RunIn(BaseModel):
 
 class RunOut(BaseModel):
     id: int
+    robot_id: str
     name: str
     started_at: str
     ended_at: str | None
@@ -116,6 +117,7 @@ class CaptureIn(BaseModel):
 
 class CalibrationOut(BaseModel):
     id: int
+    robot_id: str
     camera_id: str
     kind: str
     created_at: str

@@ -113,6 +113,7 @@ class ControlLoop:
         self.grabber = Grabber(self.cameras, clock, grab_timeout_s, self.event,
                                lambda: self.progress(), lambda: self.heartbeat())
         self.light_guard = LightGuard(light, self.event) if light is not None else None
+        self.frame_tap: Any = None  # frames of runs to disk (frame_tap.py), on SetRecording
         start = CameraSettings(min(1000.0, limits.exposure_max_us), limits.gain_min_db)
         self.settings: dict[str, CameraSettings] = {
             c: (initial_settings or {}).get(c, start) for c in self.cameras
@@ -272,6 +273,8 @@ class ControlLoop:
                              light_status.power_w if light_status else None, 0.0)
         record.samples = self.publisher.publish(now_s, self.state, frames, observed, decision,
                                                 light_status, self.online)
+        if self.frame_tap is not None:  # hands the due frames to its writer thread
+            self.frame_tap.offer(frames, observed, decision)
         record.overhead_ms = (time.perf_counter() - started) * 1e3
         if frames:  # how old the cycle's oldest frame is at its end, against the frame period
             lag_s = self.clock.now_s() - min(f.timestamp_s for f in frames.values())
@@ -338,3 +341,6 @@ class ControlLoop:
             with contextlib.suppress(HardwareError):
                 cam.close()
         self.grabber.close()
+        if self.frame_tap is not None:  # the frames queued are written, then reported
+            self.frame_tap.close()
+            self.frame_tap = None

@@ -28,6 +28,7 @@ from pydantic import (
 from pydantic import ValidationError as PydanticValidationError
 from pydantic_core import CoreSchema, ErrorDetails, PydanticCustomError
 
+from lightwell.backend.robot_id import ROBOT_ID_MAX, ROBOT_ID_PATTERN, ROBOT_ID_RULE
 from lightwell.controllers.field_error import FieldError
 
 MAX_LIMIT = 100_000  # rows in one page
@@ -59,6 +60,8 @@ class OneOf:
 
 Text = Annotated[str, StringConstraints(max_length=MAX_TEXT, pattern=NOT_BLANK)]
 Key = Annotated[str, StringConstraints(max_length=MAX_KEY, pattern=NOT_BLANK)]
+#: which robot of a fleet (:mod:`lightwell.backend.robot_id`)
+RobotId = Annotated[str, StringConstraints(max_length=ROBOT_ID_MAX, pattern=ROBOT_ID_PATTERN)]
 RowId = Annotated[int, Field(ge=1)]
 Limit = Annotated[int, Field(ge=1, le=MAX_LIMIT)]
 Offset = Annotated[int, Field(ge=0)]
@@ -93,7 +96,9 @@ def _reason(err: ErrorDetails, choices: tuple[Any, ...]) -> str:
         return f"must be one of {', '.join(str(c) for c in choices)}; got {value!r}"
     reasons = {
         "string_type": f"expected a string, got {got}",
-        "string_pattern_mismatch": "must not be empty",  # the one pattern: NOT_BLANK
+        "string_pattern_mismatch": (  # NOT_BLANK, or a robot id's
+            f"must be {ROBOT_ID_RULE}; got {value!r}"
+            if ctx.get("pattern") == ROBOT_ID_PATTERN and value else "must not be empty"),
         "string_too_long": f"longer than {ctx.get('max_length')} characters",
         "float_type": f"expected a number, got {got}",
         "finite_number": f"must be finite, got {value!r}",

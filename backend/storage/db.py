@@ -9,6 +9,8 @@ Migration: ``schema_version`` holds one integer. ``create_all`` makes missing ta
 databases get the whole current schema); each step in :data:`MIGRATIONS` newer than the stored
 version then runs, in one transaction. Steps are idempotent ("add the column if it is missing"),
 so a database created by ``create_all`` and one created by an older release end up the same.
+On PostgreSQL the whole of it holds an advisory lock: robots of a fleet starting together on one
+database migrate it once, one after another, without racing on the DDL.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import DatabaseError
 from sqlmodel import SQLModel
 
+from lightwell.backend.robot_id import HOST_ROBOT_ID, check_robot_id
 from lightwell.backend.storage import models
 from lightwell.backend.storage.errors import IntegrityCheckError
 from lightwell.backend.storage.models import CameraSampleRow, EventRow, LightSampleRow, Run
@@ -159,6 +162,39 @@ def _v4_diagnostics(conn: Connection) -> None:
     """Controller diagnostics (the table itself is created by ``create_all``)."""
 
 
+#: ``conn.info`` key: the robot id of the service migrating (:func:`init_schema` sets it)
+MIGRATING_ROBOT = "lightwell_robot_id"
+ROBOT_TABLES = ("run", "camera_sample", "light_sample", "event", "diagnostic", "calibration",
+                "frame")
+
+
+def _v5_robot_id(conn: Connection) -> None:
+    """A fleet in one database: ``robot_id`` on every table; "one running run" and "one active
+    calibration per camera and kind" become per robot.
+
+    Rows already there were written by the one robot the database served: they get the robot
+    id of the service migrating it (``LIGHTWELL_ROBOT_ID``, default its host name), so that
+    robot keeps its history, its active calibrations and its aborted-run bookkeeping. The
+    column is added with that id as its default (filling old rows without rewriting them); on
+    PostgreSQL the default is dropped again (fresh databases have none); SQLite cannot drop a
+    column default, so an old SQLite file keeps it (harmless: every insert names the robot).
+    The old indexes are dropped; :func:`init_schema` creates the new ones after the steps.
+    """
+    robot_id = check_robot_id(conn.info.get(MIGRATING_ROBOT, HOST_ROBOT_ID))  # a safe literal
+    for table in ROBOT_TABLES:
+        if not inspect(conn).has_table(table):
+            continue
+        existing = {c["name"] for c in inspect(conn).get_columns(table)}
+        if "robot_id" in existing:
+            continue
+        _add_column(conn, table, "robot_id", f"VARCHAR(64) NOT NULL DEFAULT '{robot_id}'")
+        if conn.dialect.name == "postgresql":
+            conn.exec_driver_sql(f"ALTER TABLE {table} ALTER COLUMN robot_id DROP DEFAULT")
+    for old in ("ix_run_one_running", "ix_calibration_one_active",
+                "ix_calibration_camera_kind"):
+        conn.exec_driver_sql(f"DROP INDEX IF EXISTS {old}")
+
+
 @dataclass(frozen=True)
 class Migration:
     version: int
@@ -171,6 +207,7 @@ MIGRATIONS: tuple[Migration, ...] = (
     Migration(2, "camera_sample.bracket_level, standard, weight", _v2_bracketing_columns),
     Migration(3, "light_sample.fault, temperature_c", _v3_light_fault),
     Migration(4, "diagnostic table", _v4_diagnostics),
+    Migration(5, "robot_id on every table; one running run per robot", _v5_robot_id),
 )
 SCHEMA_VERSION = MIGRATIONS[-1].version
 
@@ -188,9 +225,18 @@ def _read_version(conn: Connection) -> int:
     return int(value or 0)
 
 
-def init_schema(engine: Engine) -> int:
-    """Create missing tables, run pending migrations, create missing indexes; the new version."""
+#: the PostgreSQL advisory lock :func:`init_schema` holds (any constant; "lw" in ASCII)
+SCHEMA_LOCK_KEY = 0x6C77
+
+
+def init_schema(engine: Engine, robot_id: str = HOST_ROBOT_ID) -> int:
+    """Create missing tables, run pending migrations, create missing indexes; the new version.
+    ``robot_id``: whose the rows already there become when the robot_id column is added."""
+    robot_id = check_robot_id(robot_id)
     with engine.begin() as conn:
+        conn.info[MIGRATING_ROBOT] = robot_id
+        if conn.dialect.name == "postgresql":  # one service at a time (released at commit)
+            conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": SCHEMA_LOCK_KEY})
         conn.exec_driver_sql("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
         current = _read_version(conn)
         if current > SCHEMA_VERSION:
@@ -212,7 +258,8 @@ def init_schema(engine: Engine) -> int:
 
 def _tables() -> list[Any]:
     return [m.__table__ for m in (Run, CameraSampleRow, LightSampleRow, EventRow,
-                                  models.DiagnosticRow, models.Calibration)]
+                                  models.DiagnosticRow, models.Calibration,
+                                  models.FrameRow)]  # frame: made by create_all, no migration
 
 
 # ---------------------------------------------------------------- start-up checks
@@ -234,16 +281,18 @@ def integrity_ok(engine: Engine) -> bool:
     return integrity_report(engine) == ["ok"]
 
 
-def mark_interrupted_runs_aborted(engine: Engine) -> list[int]:
-    """Runs left ``running`` by a crash become ``aborted``; ended_at = their last record's time.
+def mark_interrupted_runs_aborted(engine: Engine, robot_id: str = HOST_ROBOT_ID) -> list[int]:
+    """Runs of ``robot_id`` left ``running`` by a crash become ``aborted``; ended_at = their last
+    record's time. Other robots' running runs are theirs (they may be running right now).
 
     The last record is the newest camera sample, light sample or event of the run (by ``t_s``,
     through the ``(run_id, t_s)`` indexes); a run with none ends when it started.
     """
+    robot_id = check_robot_id(robot_id)
     aborted: list[int] = []
     with engine.begin() as conn:
         running = conn.execute(select(Run.id, Run.started_at)
-                               .where(Run.status == "running")).all()
+                               .where(Run.status == "running", Run.robot_id == robot_id)).all()
         for run_id, started_at in running:
             ends = [started_at]
             for table in (CameraSampleRow, LightSampleRow, EventRow):
@@ -255,7 +304,8 @@ def mark_interrupted_runs_aborted(engine: Engine) -> list[int]:
                          .values(status="aborted", ended_at=max(ends)))
             aborted.append(int(run_id))
     if aborted:
-        log.warning("runs %s were left running (crash?) and are now marked aborted", aborted)
+        log.warning("runs %s of robot %s were left running (crash?) and are now marked aborted",
+                    aborted, robot_id)
     return aborted
 
 
@@ -267,11 +317,14 @@ class OpenedDatabase:
 
 
 def open_database(url: str, *, busy_timeout_ms: int = DEFAULT_BUSY_TIMEOUT_MS,
-                  check_integrity: bool = True) -> OpenedDatabase:
-    """What the service does at start: engine, integrity check, schema, aborted runs.
+                  check_integrity: bool = True,
+                  robot_id: str = HOST_ROBOT_ID) -> OpenedDatabase:
+    """What the service does at start: engine, integrity check, schema, aborted runs (of
+    ``robot_id``, the service's robot: the only runs it can know to be dead).
 
     Raises :class:`IntegrityCheckError` when SQLite reports damage (the file is left alone).
     """
+    robot_id = check_robot_id(robot_id)
     engine = create_db(url, busy_timeout_ms=busy_timeout_ms)
     if check_integrity and is_sqlite(engine):
         report = integrity_report(engine)
@@ -279,5 +332,5 @@ def open_database(url: str, *, busy_timeout_ms: int = DEFAULT_BUSY_TIMEOUT_MS,
             engine.dispose()
             raise IntegrityCheckError(f"database {url} failed PRAGMA integrity_check: "
                                       + "; ".join(report[:5]))
-    version = init_schema(engine)
-    return OpenedDatabase(engine, version, mark_interrupted_runs_aborted(engine))
+    version = init_schema(engine, robot_id)
+    return OpenedDatabase(engine, version, mark_interrupted_runs_aborted(engine, robot_id))

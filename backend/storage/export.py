@@ -39,19 +39,21 @@ def to_csv(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
 
 def samples_csv(engine: Engine, kind: str, run_id: int | None = None,
                 camera_id: str | None = None, t_start_s: float | None = None,
-                t_end_s: float | None = None, limit: int = 1000, offset: int = 0) -> str:
+                t_end_s: float | None = None, limit: int = 1000, offset: int = 0,
+                robot_id: str | None = None) -> str:
     """:func:`~backend.storage.queries.samples` as CSV text (a header row even when empty)."""
     rows = samples(engine, kind, run_id=run_id, camera_id=camera_id, t_start_s=t_start_s,
-                   t_end_s=t_end_s, limit=limit, offset=offset)
+                   t_end_s=t_end_s, limit=limit, offset=offset, robot_id=robot_id)
     return to_csv(rows, sample_columns(kind))
 
 
 def samples_json(engine: Engine, kind: str, run_id: int | None = None,
                  camera_id: str | None = None, t_start_s: float | None = None,
-                 t_end_s: float | None = None, limit: int = 1000, offset: int = 0) -> str:
+                 t_end_s: float | None = None, limit: int = 1000, offset: int = 0,
+                 robot_id: str | None = None) -> str:
     """:func:`~backend.storage.queries.samples` as a JSON array of objects."""
     rows = samples(engine, kind, run_id=run_id, camera_id=camera_id, t_start_s=t_start_s,
-                   t_end_s=t_end_s, limit=limit, offset=offset)
+                   t_end_s=t_end_s, limit=limit, offset=offset, robot_id=robot_id)
     return json.dumps(rows)
 
 

@@ -5,9 +5,13 @@ evaluation), ``ts_utc`` / ``*_at`` are wall times in UTC. Time-range queries use
 ``(run_id, t_s)`` / ``(camera_id, t_s)`` indexes. Samples outside a run are recorded too, with
 ``run_id`` NULL.
 
+Every row carries the ``robot_id`` of the service that wrote it (several robots may share one
+PostgreSQL database; :mod:`lightwell.backend.robot_id`); rows written without one are this
+host's. Calibrations are per robot too: camera ids repeat from robot to robot.
+
 Two partial unique indexes hold invariants in the database itself (SQLite and PostgreSQL both
-support them): at most one run is ``running``, and at most one calibration is active per camera
-and kind.
+support them): at most one run per robot is ``running``, and at most one calibration is active
+per robot, camera and kind.
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ from typing import Any, ClassVar, Literal, get_args
 from sqlalchemy import JSON, CheckConstraint, Column, Index, Text, text
 from sqlalchemy.types import DateTime, TypeDecorator
 from sqlmodel import Field, SQLModel
+
+from lightwell.backend.robot_id import HOST_ROBOT_ID, ROBOT_ID_MAX
 
 RunStatus = Literal["running", "completed", "aborted"]
 EventLevel = Literal["info", "warning", "error"]
@@ -58,6 +64,12 @@ def _utc_field(nullable: bool = False, **kw: Any) -> Any:
     return Field(sa_type=UTCDateTime, nullable=nullable, **kw)
 
 
+def _robot_field() -> Any:
+    """The robot a row is of; this host's when the writer gives none."""
+    return Field(default=HOST_ROBOT_ID, max_length=ROBOT_ID_MAX, nullable=False,
+                 sa_column_kwargs={"default": HOST_ROBOT_ID})
+
+
 def _in(column: str, values: tuple[str, ...], name: str) -> CheckConstraint:
     listed = ", ".join(f"'{v}'" for v in values)
     return CheckConstraint(f"{column} IN ({listed})", name=name)
@@ -69,13 +81,15 @@ class Run(SQLModel, table=True):
     __tablename__: ClassVar[str] = "run"
     __table_args__ = (
         _in("status", RUN_STATUSES, "ck_run_status"),
-        Index("ix_run_one_running", "status", unique=True,
+        Index("ix_run_one_running_per_robot", "status", "robot_id", unique=True,
               sqlite_where=text("status = 'running'"),
               postgresql_where=text("status = 'running'")),
         Index("ix_run_started_at", "started_at"),
+        Index("ix_run_robot_started_at", "robot_id", "started_at"),
     )
 
     id: int | None = Field(default=None, primary_key=True)
+    robot_id: str = _robot_field()
     name: str
     started_at: datetime = _utc_field(default_factory=utcnow)
     ended_at: datetime | None = _utc_field(nullable=True, default=None)
@@ -95,10 +109,13 @@ class CameraSampleRow(SQLModel, table=True):
         Index("ix_camera_sample_run_t", "run_id", "t_s"),
         Index("ix_camera_sample_camera_t", "camera_id", "t_s"),
         Index("ix_camera_sample_t", "t_s"),
+        Index("ix_camera_sample_robot_camera_t", "robot_id", "camera_id", "t_s"),
+        Index("ix_camera_sample_robot_t", "robot_id", "t_s"),
     )
 
     id: int | None = Field(default=None, primary_key=True)
     run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
+    robot_id: str = _robot_field()
     t_s: float
     ts_utc: datetime = _utc_field(default_factory=utcnow)
     camera_id: str
@@ -119,10 +136,12 @@ class LightSampleRow(SQLModel, table=True):
     __table_args__ = (
         Index("ix_light_sample_run_t", "run_id", "t_s"),
         Index("ix_light_sample_t", "t_s"),
+        Index("ix_light_sample_robot_t", "robot_id", "t_s"),
     )
 
     id: int | None = Field(default=None, primary_key=True)
     run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
+    robot_id: str = _robot_field()
     t_s: float
     ts_utc: datetime = _utc_field(default_factory=utcnow)
     duty: float
@@ -141,10 +160,12 @@ class EventRow(SQLModel, table=True):
         _in("level", EVENT_LEVELS, "ck_event_level"),
         Index("ix_event_run_t", "run_id", "t_s"),
         Index("ix_event_t", "t_s"),
+        Index("ix_event_robot_t", "robot_id", "t_s"),
     )
 
     id: int | None = Field(default=None, primary_key=True)
     run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
+    robot_id: str = _robot_field()
     t_s: float
     ts_utc: datetime = _utc_field(default_factory=utcnow)
     level: str = "info"
@@ -159,10 +180,12 @@ class DiagnosticRow(SQLModel, table=True):
 
     __tablename__: ClassVar[str] = "diagnostic"
     __table_args__ = (Index("ix_diagnostic_run_t", "run_id", "t_s"),
-                      Index("ix_diagnostic_t", "t_s"))
+                      Index("ix_diagnostic_t", "t_s"),
+                      Index("ix_diagnostic_robot_t", "robot_id", "t_s"))
 
     id: int | None = Field(default=None, primary_key=True)
     run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
+    robot_id: str = _robot_field()
     t_s: float
     ts_utc: datetime = _utc_field(default_factory=utcnow)
     mode: str
@@ -170,17 +193,19 @@ class DiagnosticRow(SQLModel, table=True):
 
 
 class Calibration(SQLModel, table=True):
-    """A camera's response curve or vignette map, serialised by its controller module."""
+    """A camera's response curve or vignette map, serialised by its controller module (of one
+    robot: camera ids repeat across a fleet)."""
 
     __tablename__: ClassVar[str] = "calibration"
     __table_args__ = (
         _in("kind", CALIBRATION_KINDS, "ck_calibration_kind"),
-        Index("ix_calibration_one_active", "camera_id", "kind", unique=True,
-              sqlite_where=text("active"), postgresql_where=text("active")),
-        Index("ix_calibration_camera_kind", "camera_id", "kind", "created_at"),
+        Index("ix_calibration_one_active_per_robot", "robot_id", "camera_id", "kind",
+              unique=True, sqlite_where=text("active"), postgresql_where=text("active")),
+        Index("ix_calibration_robot_camera_kind", "robot_id", "camera_id", "kind", "created_at"),
     )
 
     id: int | None = Field(default=None, primary_key=True)
+    robot_id: str = _robot_field()
     camera_id: str
     kind: str
     created_at: datetime = _utc_field(default_factory=utcnow)
@@ -190,3 +215,34 @@ class Calibration(SQLModel, table=True):
 
 
 SAMPLE_TABLES: dict[str, type[SQLModel]] = {"camera": CameraSampleRow, "light": LightSampleRow}
+
+
+class FrameRow(SQLModel, table=True):
+    """One recorded frame of a run (:mod:`lightwell.backend.loop.frame_tap`): its metadata here,
+    its images as files under the run's frame folder (``<data_dir>/frames/run-<id>``; the paths
+    are relative to it): the observation luma (PNG), the colour thumbnail (JPEG) and, when asked
+    for, the full-resolution raw mosaic (PNG, 8 or 16 bits)."""
+
+    __tablename__: ClassVar[str] = "frame"
+    __table_args__ = (
+        Index("ix_frame_run_t", "run_id", "t_s"),
+        Index("ix_frame_camera_t", "camera_id", "t_s"),
+    )
+
+    id: int | None = Field(default=None, primary_key=True)
+    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
+    robot_id: str = _robot_field()
+    t_s: float
+    ts_utc: datetime = _utc_field(default_factory=utcnow)
+    camera_id: str
+    sequence: int = 0
+    exposure_us: float
+    gain_db: float
+    bit_depth: int = 8
+    duty: float | None = None
+    bracket_level: str | None = None
+    standard: bool = True
+    luma_path: str
+    thumbnail_path: str | None = None
+    raw_path: str | None = None
+    size_bytes: int = 0

@@ -1,4 +1,6 @@
-"""Reading samples and events back: filters by run, camera, time range (on ``t_s``), paging.
+"""Reading samples and events back: filters by robot, run, camera, time range (on ``t_s``),
+paging. Without ``robot_id`` every robot's rows come back (a run is one robot's, so ``run_id``
+narrows to its robot anyway).
 
 Time ranges are inclusive at both ends: ``t_start_s <= t_s <= t_end_s``. Rows come ordered by
 ``t_s`` then id, so pages with the same filters never overlap. Results are JSON-ready dicts
@@ -21,6 +23,7 @@ from lightwell.backend.storage.arguments import (
     OneOf,
     Order,
     OrderArg,
+    RobotId,
     RowId,
     Text,
     validated,
@@ -40,13 +43,13 @@ Kind = Annotated[str, OneOf(SampleKind)]
 Level = Annotated[str, OneOf(EventLevel)]
 ORDERS: tuple[str, ...] = get_args(Order)
 CAMERA_COLUMNS: tuple[str, ...] = (
-    "id", "run_id", "t_s", "ts_utc", "camera_id", "sequence", "brightness", "exposure_us",
-    "gain_db", "metric", "weight", "standard", "bracket_level")
+    "id", "run_id", "robot_id", "t_s", "ts_utc", "camera_id", "sequence", "brightness",
+    "exposure_us", "gain_db", "metric", "weight", "standard", "bracket_level")
 LIGHT_COLUMNS: tuple[str, ...] = (
-    "id", "run_id", "t_s", "ts_utc", "duty", "power_w", "current_a", "bus_voltage_v",
+    "id", "run_id", "robot_id", "t_s", "ts_utc", "duty", "power_w", "current_a", "bus_voltage_v",
     "temperature_c", "fault")
 EVENT_COLUMNS: tuple[str, ...] = (
-    "id", "run_id", "t_s", "ts_utc", "level", "kind", "message", "data")
+    "id", "run_id", "robot_id", "t_s", "ts_utc", "level", "kind", "message", "data")
 
 
 @validated
@@ -60,11 +63,13 @@ def _jsonable(value: Any) -> Any:
 
 def _select(engine: Engine, table: Any, columns: tuple[str, ...], where: list[Any],
             run_id: int | None, t_start_s: float | None, t_end_s: float | None, limit: int,
-            offset: int, order: str = "asc") -> list[dict[str, Any]]:
-    """Rows of ``table`` meeting ``where`` and the run / time-range filters, ordered by ``t_s``
-    then id (``order`` "asc" oldest first, "desc" newest first), one page (the caller has
-    validated the arguments)."""
-    query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset, order)
+            offset: int, order: str = "asc",
+            robot_id: str | None = None) -> list[dict[str, Any]]:
+    """Rows of ``table`` meeting ``where`` and the robot / run / time-range filters, ordered by
+    ``t_s`` then id (``order`` "asc" oldest first, "desc" newest first), one page (the caller
+    has validated the arguments)."""
+    query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset, order,
+                   robot_id)
     with engine.connect() as conn:
         return [{c: _jsonable(row[i]) for i, c in enumerate(columns)}
                 for row in conn.execute(query)]
@@ -72,9 +77,11 @@ def _select(engine: Engine, table: Any, columns: tuple[str, ...], where: list[An
 
 def _query(table: Any, columns: tuple[str, ...], where: list[Any], run_id: int | None,
            t_start_s: float | None, t_end_s: float | None, limit: int, offset: int,
-           order: str = "asc") -> Any:
+           order: str = "asc", robot_id: str | None = None) -> Any:
     if t_start_s is not None and t_end_s is not None and t_end_s < t_start_s:
         raise FieldError("t_end_s", f"must be >= t_start_s ({t_end_s} < {t_start_s})")
+    if robot_id is not None:
+        where.append(table.robot_id == robot_id)
     if run_id is not None:
         where.append(table.run_id == run_id)
     if t_start_s is not None:
@@ -102,12 +109,14 @@ def _sample_filter(kind: str, camera_id: str | None) -> tuple[Any, tuple[str, ..
 def iter_samples(engine: Engine, kind: Kind, run_id: RowId | None = None,
                  camera_id: Text | None = None, t_start_s: float | None = None,
                  t_end_s: float | None = None, limit: Limit = 1000, offset: Offset = 0,
-                 chunk: int = 500) -> Iterator[list[dict[str, Any]]]:
+                 chunk: int = 500,
+                 robot_id: RobotId | None = None) -> Iterator[list[dict[str, Any]]]:
     """:func:`samples`, ``chunk`` rows at a time, read as they are sent (a response streams
     them: memory stays one chunk, whatever the page size). Arguments are validated before the
     first chunk is asked for (FieldError at the call, not mid-stream)."""
     table, columns, where = _sample_filter(kind, camera_id)
-    query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset)
+    query = _query(table, columns, where, run_id, t_start_s, t_end_s, limit, offset,
+                   robot_id=robot_id)
 
     def chunks() -> Iterator[list[dict[str, Any]]]:
         with engine.connect() as conn:
@@ -122,17 +131,19 @@ def iter_samples(engine: Engine, kind: Kind, run_id: RowId | None = None,
 def samples(engine: Engine, kind: Kind, run_id: RowId | None = None,
             camera_id: Text | None = None, t_start_s: float | None = None,
             t_end_s: float | None = None, limit: Limit = 1000,
-            offset: Offset = 0) -> list[dict[str, Any]]:
+            offset: Offset = 0, robot_id: RobotId | None = None) -> list[dict[str, Any]]:
     """Camera or light samples matching the filters, ordered by ``t_s``."""
     table, columns, where = _sample_filter(kind, camera_id)
-    return _select(engine, table, columns, where, run_id, t_start_s, t_end_s, limit, offset)
+    return _select(engine, table, columns, where, run_id, t_start_s, t_end_s, limit, offset,
+                   robot_id=robot_id)
 
 
 @validated
 def events(engine: Engine, run_id: RowId | None = None, level: Level | None = None,
            kind: Key | None = None, t_start_s: float | None = None,
            t_end_s: float | None = None, limit: Limit = 1000,
-           offset: Offset = 0, order: OrderArg = "desc") -> list[dict[str, Any]]:
+           offset: Offset = 0, order: OrderArg = "desc",
+           robot_id: RobotId | None = None) -> list[dict[str, Any]]:
     """Events matching the filters, newest first by default (``order="asc"``: oldest first),
     so that ``limit=N`` gives the latest N."""
     where = []
@@ -141,16 +152,17 @@ def events(engine: Engine, run_id: RowId | None = None, level: Level | None = No
     if kind is not None:
         where.append(EventRow.kind == kind)
     return _select(engine, EventRow, EVENT_COLUMNS, where, run_id, t_start_s, t_end_s, limit,
-                   offset, order)
+                   offset, order, robot_id)
 
 
-DIAGNOSTIC_COLUMNS: tuple[str, ...] = ("id", "run_id", "t_s", "ts_utc", "mode", "data")
+DIAGNOSTIC_COLUMNS: tuple[str, ...] = ("id", "run_id", "robot_id", "t_s", "ts_utc", "mode",
+                                       "data")
 
 
 @validated
 def diagnostics(engine: Engine, run_id: RowId | None = None, t_start_s: float | None = None,
                 t_end_s: float | None = None, limit: Limit = 100,
-                offset: Offset = 0) -> list[dict[str, Any]]:
+                offset: Offset = 0, robot_id: RobotId | None = None) -> list[dict[str, Any]]:
     """Stored controller diagnostics (PID components, GP fits), ordered by ``t_s``."""
     return _select(engine, DiagnosticRow, DIAGNOSTIC_COLUMNS, [], run_id, t_start_s, t_end_s,
-                   limit, offset)
+                   limit, offset, robot_id=robot_id)

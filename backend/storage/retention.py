@@ -4,7 +4,9 @@ Samples (camera, light, diagnostics) recorded outside any run (``run_id`` NULL) 
 ``idle_s`` (the last minutes, for troubleshooting), then deleted; samples of runs are kept for
 ``run_days`` when that is set (default: until the operator deletes them). Events are kept: they
 are few. :class:`Pruner` runs :func:`prune` every ``every_s`` on its own thread, deleting in
-chunks so that each write transaction stays short beside the batched writer.
+chunks so that each write transaction stays short beside the batched writer. A service prunes
+only its own robot's rows (``robot_id``): robots sharing a database keep their own policies and
+never delete the same rows at once.
 """
 
 from __future__ import annotations
@@ -33,17 +35,21 @@ class RetentionPolicy:
     """How long samples of runs are kept (None: until deleted)."""
 
 
-def prune(engine: Engine, now_s: float, policy: RetentionPolicy) -> int:
-    """Delete the samples ``policy`` no longer keeps at rig time ``now_s``; rows deleted."""
+def prune(engine: Engine, now_s: float, policy: RetentionPolicy,
+          robot_id: str | None = None) -> int:
+    """Delete the samples ``policy`` no longer keeps at rig time ``now_s`` (of ``robot_id``;
+    None: of every robot); rows deleted."""
     deleted = 0
     for table in TABLES:
+        mine = [] if robot_id is None else [table.robot_id == robot_id]
         conditions = [(table.run_id.is_(None), now_s - policy.idle_s)]  # type: ignore[union-attr]
         if policy.run_days is not None:
             conditions.append((table.run_id.is_not(None),  # type: ignore[union-attr]
                                now_s - policy.run_days * 86400.0))
         for which, before_s in conditions:
             while True:
-                ids = select(table.id).where(which, table.t_s < before_s).limit(CHUNK_ROWS)
+                ids = (select(table.id).where(which, table.t_s < before_s, *mine)
+                       .limit(CHUNK_ROWS))
                 with engine.begin() as conn:
                     n = conn.execute(delete(table).where(table.id.in_(ids))).rowcount or 0
                 deleted += n
@@ -55,8 +61,10 @@ def prune(engine: Engine, now_s: float, policy: RetentionPolicy) -> int:
 class Pruner:
     """:func:`prune` every ``every_s`` seconds on a daemon thread; :meth:`stop` ends it."""
 
-    def __init__(self, engine: Engine, policy: RetentionPolicy, every_s: float = 60.0) -> None:
+    def __init__(self, engine: Engine, policy: RetentionPolicy, every_s: float = 60.0,
+                 robot_id: str | None = None) -> None:
         self.engine, self.policy, self.every_s = engine, policy, every_s
+        self.robot_id = robot_id
         self.deleted = 0
         self.last_error: str | None = None
         self._stop = threading.Event()
@@ -66,7 +74,7 @@ class Pruner:
     def _run(self) -> None:
         while not self._stop.wait(self.every_s):
             try:
-                self.deleted += prune(self.engine, time.time(), self.policy)
+                self.deleted += prune(self.engine, time.time(), self.policy, self.robot_id)
                 self.last_error = None
             except SQLAlchemyError as exc:  # a locked or full database: try again next time
                 self.last_error = str(exc).splitlines()[0]

@@ -1,4 +1,9 @@
-"""Runs: start (one at a time), stop, list, get, the one running now."""
+"""Runs: start (one at a time per robot), stop, list, get, the one running now.
+
+Each run is of one robot (``robot_id``; this host's when not given). Starting, stopping and
+"the running run" are a robot's own business; listing and counting cover every robot unless
+``robot_id`` narrows them.
+"""
 
 from __future__ import annotations
 
@@ -10,12 +15,14 @@ from sqlalchemy import Engine, func
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
+from lightwell.backend.robot_id import HOST_ROBOT_ID
 from lightwell.backend.storage.arguments import (
     JsonObject,
     Key,
     Limit,
     Offset,
     OneOf,
+    RobotId,
     RowId,
     Text,
     validated,
@@ -33,19 +40,22 @@ StoredTarget = Annotated[float, Field(ge=0.0, le=255.0)]
 
 @validated
 def start_run(engine: Engine, name: Text, mode: Key, target: StoredTarget | None,
-              rig_config: JsonObject, controller_config: JsonObject) -> Run:
-    """Record a new running run. Raises :class:`RunConflictError` when one is running already.
+              rig_config: JsonObject, controller_config: JsonObject,
+              robot_id: RobotId = HOST_ROBOT_ID) -> Run:
+    """Record a new running run of ``robot_id``. Raises :class:`RunConflictError` when that
+    robot has one running already (other robots' runs are no conflict).
 
-    The database enforces "one running run" with a partial unique index, so two processes
-    racing to start cannot both succeed.
+    The database enforces "one running run per robot" with a partial unique index, so two
+    processes racing to start one for the same robot cannot both succeed.
     """
-    running = current_run(engine)
+    running = current_run(engine, robot_id)
     if running is not None:
-        raise RunConflictError(f"run {running.id} ({running.name!r}) is running; stop it "
-                               "before starting another")
+        raise RunConflictError(f"run {running.id} ({running.name!r}) of robot {robot_id} is "
+                               "running; stop it before starting another")
     with Session(engine, expire_on_commit=False) as session:
         run = Run(name=name, mode=mode, target_brightness=target, status="running",
-                  rig_config=rig_config, controller_config=controller_config)
+                  rig_config=rig_config, controller_config=controller_config,
+                  robot_id=robot_id)
         session.add(run)
         try:
             session.commit()
@@ -58,12 +68,15 @@ def start_run(engine: Engine, name: Text, mode: Key, target: StoredTarget | None
 
 @validated
 def stop_run(engine: Engine, run_id: RowId, status: Status = "completed",
-             ended_at: datetime | None = None) -> Run:
-    """End a running run as ``completed`` (or ``aborted``)."""
+             ended_at: datetime | None = None, robot_id: RobotId | None = None) -> Run:
+    """End a running run as ``completed`` (or ``aborted``); with ``robot_id``, only a run of
+    that robot (another robot's is a :class:`RunConflictError`)."""
     with Session(for_writing(engine), expire_on_commit=False) as session:
         run = session.get(Run, run_id)
         if run is None:
             raise NotFoundError(f"run {run_id} does not exist")
+        if robot_id is not None and run.robot_id != robot_id:
+            raise RunConflictError(f"run {run_id} is robot {run.robot_id}'s, not {robot_id}'s")
         if run.status != "running":
             raise RunConflictError(f"run {run_id} is not running (it is {run.status})")
         run.status = status
@@ -80,20 +93,30 @@ def get_run(engine: Engine, run_id: RowId) -> Run | None:
         return session.get(Run, run_id)
 
 
-def current_run(engine: Engine) -> Run | None:
-    """The running run, if any (samples are tagged with its id)."""
+@validated
+def current_run(engine: Engine, robot_id: RobotId = HOST_ROBOT_ID) -> Run | None:
+    """``robot_id``'s running run, if any (its samples are tagged with its id)."""
     with Session(engine, expire_on_commit=False) as session:
-        return session.exec(select(Run).where(Run.status == "running")).first()
+        return session.exec(select(Run).where(Run.status == "running",
+                                              Run.robot_id == robot_id)).first()
 
 
 @validated
-def list_runs(engine: Engine, limit: Limit = 100, offset: Offset = 0) -> list[Run]:
-    """Runs, newest first."""
+def list_runs(engine: Engine, limit: Limit = 100, offset: Offset = 0,
+              robot_id: RobotId | None = None) -> list[Run]:
+    """Runs, newest first: of every robot, or of ``robot_id``."""
     with Session(engine, expire_on_commit=False) as session:
         query = select(Run).order_by(Run.started_at.desc(), Run.id.desc())
+        if robot_id is not None:
+            query = query.where(Run.robot_id == robot_id)
         return list(session.exec(query.limit(limit).offset(offset)))
 
 
-def count_runs(engine: Engine) -> int:
+@validated
+def count_runs(engine: Engine, robot_id: RobotId | None = None) -> int:
+    """How many runs: of every robot, or of ``robot_id``."""
+    query = select(func.count()).select_from(Run)
+    if robot_id is not None:
+        query = query.where(Run.robot_id == robot_id)
     with Session(engine) as session:
-        return int(session.exec(select(func.count()).select_from(Run)).one())
+        return int(session.exec(query).one())

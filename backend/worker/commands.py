@@ -58,6 +58,26 @@ class Calibrate:
 
 
 @dataclass(frozen=True)
+class CaptureScene:
+    """Bracket one camera across the rig's exposure limits, merge a radiance map and write it
+    (with its JSON sidecar) to ``path`` (lightwell.backend.loop.capture_scene.run_in_loop);
+    control of that camera pauses meanwhile. The service looks up what the worker has no
+    database for: the camera's active response and vignette calibrations (JSON, None: none)
+    and its rig mount (CameraMount JSON, None: none)."""
+
+    camera_id: str
+    path: str
+    response_json: str | None = None
+    response_id: int | None = None
+    vignette_json: str | None = None
+    vignette_id: int | None = None
+    mount_json: str | None = None
+    rig_name: str = ""
+    step_stops: float = 1.0
+    kind: ClassVar[str] = "capture-scene"
+
+
+@dataclass(frozen=True)
 class UseVignetteModel:
     """Correct this camera's frames with this vignette model from now on."""
 
@@ -95,5 +115,21 @@ class SimLightFault:
                              f"got {self.fault!r}")
 
 
+@dataclass(frozen=True)
+class SetRecording:
+    """Record frames of run ``run_id`` (None: stop recording) at ``rate_hz`` per camera into
+    ``folder`` (the run's frame folder), bracketed non-standard frames too when ``brackets``,
+    the raw mosaic too when ``full_resolution``; at most ``budget_bytes`` in the folder
+    (lightwell.backend.loop.frame_tap)."""
+
+    run_id: int | None
+    rate_hz: float = 2.0
+    folder: str = ""
+    brackets: bool = False
+    full_resolution: bool = False
+    budget_bytes: int = 2048 * 2**20
+    kind: ClassVar[str] = "recording"
+
+
 WorkerCommand = (Stop | SetState | SetMotion | Calibrate | UseVignetteModel | SimCameraFault
-                 | SimLightFault)
+                 | SimLightFault | CaptureScene | SetRecording)

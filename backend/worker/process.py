@@ -36,7 +36,9 @@ from lightwell.backend.telemetry import Event
 from lightwell.backend.worker.channel import Outbox
 from lightwell.backend.worker.commands import (
     Calibrate,
+    CaptureScene,
     SetMotion,
+    SetRecording,
     SetState,
     SimCameraFault,
     SimLightFault,
@@ -61,6 +63,14 @@ def handle(command: WorkerCommand, loop: ControlLoop, hardware: RigHardware, out
                 loop.set_motion(motion)
             case Calibrate(camera_id=camera_id, calibration=kind):
                 outbox.put(loop.calibrate(camera_id, kind))
+            case CaptureScene():  # between cycles, like a calibration; reports an event
+                from lightwell.backend.loop.capture_scene import run_in_loop
+
+                run_in_loop(loop, command)
+            case SetRecording():  # frames of a run to disk, on the tap's writer thread
+                from lightwell.backend.loop.frame_tap import tap_of
+
+                tap_of(loop).apply(command)
             case UseVignetteModel(camera_id=camera_id, model=model):
                 if camera_id not in hardware.cameras:
                     raise ValueError(f"camera_id: unknown camera {camera_id!r}")

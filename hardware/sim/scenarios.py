@@ -56,6 +56,7 @@ from lightwell.hardware.sim.rig import SimRig
 from lightwell.hardware.sim.scene_base import Scene
 from lightwell.hardware.sim.scene_conduit import ConduitScene
 from lightwell.hardware.sim.scene_hdr import HdrScene
+from lightwell.hardware.sim.scene_sidecar import scene_params as sidecar_scene_params
 from lightwell.hardware.sim.scene_wall import WallScene
 from lightwell.hardware.sim.sensor import SensorConfig
 from lightwell.hardware.sim.variant import CameraVariant, mismatch_factors
@@ -118,6 +119,7 @@ class Scenario(BaseModel):
             return WallScene(seed=seed, events=list(self.events), **params)
         path = self.scene_path(scene_file)
         assert path is not None
+        params.update(sidecar_scene_params(path))  # a captured map: planar (scene_sidecar.py)
         return HdrScene(path, events=list(self.events), **params)
 
     def yaws(self, cameras: int) -> list[float]:

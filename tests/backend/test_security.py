@@ -34,10 +34,12 @@ CONTROL = [  # every endpoint that changes something
     ("PUT", "/api/v1/control/manual", {"exposure_us": 2000, "gain_db": 0, "duty": 0.1}),
     ("PUT", "/api/v1/light", {"duty": 0.2}),
     ("PUT", "/api/v1/motion", {"speed_mps": 1.0}),
+    ("PUT", "/api/v1/recording", {"rate_hz": 1.0}),
     ("POST", "/api/v1/runs", {"name": "r"}),
     ("POST", "/api/v1/runs/current/stop", None),
     ("POST", "/api/v1/calibrations/capture", {"camera_id": "cam0", "kind": "response"}),
     ("POST", "/api/v1/calibrations/1/activate", None),
+    ("POST", "/api/v1/cameras/cam0/capture-scene", None),
 ]
 
 
@@ -57,7 +59,8 @@ def test_every_changing_operation_is_listed_here(off_loopback):
     it); a new endpoint that changes something must be added — and protected."""
     paths = off_loopback.app.openapi()["paths"]
     changing = {(m.upper(), p) for p, ops in paths.items() for m in ops if m not in ("get",)}
-    listed = {(m, p.replace("/1/", "/{calibration_id}/")) for m, p, _ in CONTROL}
+    listed = {(m, p.replace("/1/", "/{calibration_id}/").replace("/cam0/", "/{camera_id}/"))
+              for m, p, _ in CONTROL}
     assert changing == listed
 
 

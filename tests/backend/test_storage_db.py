@@ -180,10 +180,11 @@ def test_interrupted_runs_are_marked_aborted_at_their_last_record(tmp_path: Path
     last = datetime.now(UTC) + timedelta(seconds=5)
     with engine.begin() as conn:
         for t_s, ts in ((1.0, last - timedelta(seconds=1)), (2.0, last)):
-            conn.execute(text("INSERT INTO camera_sample (run_id, t_s, ts_utc, camera_id, "
-                              "sequence, brightness, exposure_us, gain_db, standard) VALUES "
-                              "(:r, :t, :ts, 'cam0', 0, 60, 1000, 0, 1)"),
-                         {"r": run.id, "t": t_s, "ts": ts.replace(tzinfo=None)})
+            conn.execute(text("INSERT INTO camera_sample (run_id, robot_id, t_s, ts_utc, "
+                              "camera_id, sequence, brightness, exposure_us, gain_db, standard) "
+                              "VALUES (:r, :robot, :t, :ts, 'cam0', 0, 60, 1000, 0, 1)"),
+                         {"r": run.id, "robot": run.robot_id, "t": t_s,
+                          "ts": ts.replace(tzinfo=None)})
     assert mark_interrupted_runs_aborted(engine) == [run.id]
     again = get_run(engine, run.id)
     assert again is not None and again.status == "aborted"

@@ -94,8 +94,8 @@ def test_put_on_a_full_buffer_returns_at_once_and_counts_the_drop(engine: Engine
 def _lock(db_path: Path) -> sqlite3.Connection:
     blocker = sqlite3.connect(db_path, isolation_level=None, check_same_thread=False)
     blocker.execute("BEGIN EXCLUSIVE")
-    blocker.execute("INSERT INTO event (t_s, ts_utc, level, kind, message) "
-                    "VALUES (0, '2024-01-01 00:00:00', 'info', 'lock-holder', '')")
+    blocker.execute("INSERT INTO event (robot_id, t_s, ts_utc, level, kind, message) "
+                    "VALUES ('r', 0, '2024-01-01 00:00:00', 'info', 'lock-holder', '')")
     return blocker
 
 

@@ -1,0 +1,50 @@
+"""``lightwell export RUN --format mcap [--out FILE]``: a run of the data directory's database
+as a file (:mod:`lightwell.backend.export_mcap`). Reads only: safe while the service runs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+EXPORT_FORMATS = ("mcap",)
+
+
+def run_export(run_id: int, fmt: str, out: str | None) -> int:
+    """Export run ``run_id``; the exit code (2: bad input or unknown run, 1: writing failed).
+    Errors are one line on stderr."""
+    from lightwell.backend import storage
+    from lightwell.backend.export_mcap import McapExport, write_mcap
+    from lightwell.backend.serve import load_settings
+
+    def fail(code: int, message: str) -> int:
+        print(f"error: {message}", file=sys.stderr)
+        return code
+
+    if fmt not in EXPORT_FORMATS:
+        return fail(2, f"--format: must be one of {', '.join(EXPORT_FORMATS)}, got {fmt!r}")
+    settings = load_settings()
+    url = settings.url()
+    path = storage.db._sqlite_file(url) if storage.is_sqlite(url) else None
+    if path is not None and not path.exists():
+        return fail(2, f"no database at {path} (LIGHTWELL_DATA_DIR)")
+    engine = storage.create_db(url)  # no schema change, no run marked aborted
+    try:
+        try:
+            export = McapExport(engine, settings.data_dir, run_id)
+        except storage.NotFoundError:
+            return fail(2, f"run {run_id} does not exist in {url}")
+        except ValueError as exc:  # FieldError
+            return fail(2, str(exc))
+        target = Path(out) if out else Path(f"run-{run_id}.mcap")
+        try:
+            write_mcap(export, target)
+        except OSError as exc:
+            return fail(1, f"cannot write {target}: {exc.strerror or exc} (nothing written)")
+        counts = ", ".join(f"{topic} {n}" for topic, n in sorted(export.counts.items()))
+        print(f"wrote {target}: {export.note}; messages: {counts or 'none'}")
+        if export.missing_images:
+            print(f"warning: {export.missing_images} frame image(s) missing on disk (pruned?): "
+                  "their metadata is exported", file=sys.stderr)
+        return 0
+    finally:
+        engine.dispose()
