@@ -45,7 +45,7 @@ def frames_dir(data_dir: Path, run_id: int) -> Path:
 class RecordingConfig(BaseModel):
     """What is recorded while a run runs."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)  # a request body
 
     enabled: bool = True
     rate_hz: float = Field(2.0, gt=0, le=60, description="frames per camera per second")
