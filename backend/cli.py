@@ -5,10 +5,13 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import click
 import typer
 from typer.core import TyperCommand
+
+if TYPE_CHECKING:  # typer's own (vendored) click: TyperCommand's methods take these, not click's
+    from typer._click import Context, HelpFormatter
 
 app = typer.Typer(help="Lightwell: consensus camera auto-adjustment for inspection robots.",
                   no_args_is_help=True, add_completion=False)
@@ -74,7 +77,7 @@ class _EvaluateCommand(TyperCommand):
     """``evaluate``, whose help ends with the names its options accept (looked up only when the
     help is shown: importing every controller and scenario is too slow for every command)."""
 
-    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+    def format_help(self, ctx: Context, formatter: HelpFormatter) -> None:
         from lightwell.backend.evaluate.command import choices_text
 
         self.epilog = choices_text()
@@ -300,6 +303,23 @@ def export(
     from lightwell.backend.export_command import run_export
 
     raise typer.Exit(run_export(run, fmt, out))
+
+
+@app.command()
+def replay(
+    run: int = typer.Argument(..., help="run id (a run that recorded frames)"),
+    mode: str = typer.Option(None, "--mode", help="controller mode (default: the run's own, "
+                             "with its own params)"),
+    params: str = typer.Option(None, "--params", help="the mode's parameters as a JSON object"),
+    as_json: bool = typer.Option(False, "--json", help="one JSON line per step, then a "
+                                 "summary line"),
+) -> None:
+    """Drive a controller OPEN LOOP over a run's recorded standard frames and compare each
+    decision with what the run commanded next (stops of exposure value, duty). Closed loop
+    through the emulated camera and bracketed frames are not replayed."""
+    from lightwell.backend.replay import run_replay
+
+    raise typer.Exit(run_replay(run, mode, params, as_json))
 
 
 def main() -> None:

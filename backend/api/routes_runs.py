@@ -34,6 +34,7 @@ RobotQ = Annotated[str | None, Query(
 
 
 def run_out(run: storage.Run) -> RunOut:
+    assert run.id is not None  # a stored run
     return RunOut(id=run.id, robot_id=run.robot_id, name=run.name,
                   started_at=run.started_at.isoformat(),
                   ended_at=run.ended_at.isoformat() if run.ended_at else None, mode=run.mode,
@@ -94,8 +95,8 @@ def samples(
     if kind == "light" and camera_id is not None:
         raise HTTPException(422, detail=[{"loc": ["query", "camera_id"], "type": "value_error",
                                           "msg": "camera_id only applies to kind=camera"}])
-    filters = {"run_id": run_id, "robot_id": robot_id, "t_start_s": t_start_s,
-               "t_end_s": t_end_s, "limit": limit, "offset": offset}
+    filters: dict[str, Any] = {"run_id": run_id, "robot_id": robot_id, "t_start_s": t_start_s,
+                               "t_end_s": t_end_s, "limit": limit, "offset": offset}
     if kind == "camera":
         filters["camera_id"] = camera_id
     chunks = storage.iter_samples(service.engine, kind, **filters)  # validates now

@@ -9,7 +9,7 @@ from typing import Annotated
 
 from pydantic import StringConstraints
 from sqlalchemy import Engine, update
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from lightwell.backend.robot_id import HOST_ROBOT_ID
 from lightwell.backend.storage.arguments import NOT_BLANK, Key, OneOf, RobotId, RowId, validated
@@ -49,7 +49,7 @@ def activate_calibration(engine: Engine, calibration_id: RowId) -> Calibration:
         if calibration is None:
             raise NotFoundError(f"calibration {calibration_id} does not exist")
         _deactivate(session, calibration.robot_id, calibration.camera_id, calibration.kind)
-        session.execute(update(Calibration).where(Calibration.id == calibration_id)
+        session.execute(update(Calibration).where(col(Calibration.id) == calibration_id)
                         .values(active=True))
         session.commit()
         session.refresh(calibration)
@@ -58,8 +58,9 @@ def activate_calibration(engine: Engine, calibration_id: RowId) -> Calibration:
 
 def _deactivate(session: Session, robot_id: str, camera_id: str, kind: str) -> None:
     session.execute(update(Calibration)
-                    .where(Calibration.robot_id == robot_id, Calibration.camera_id == camera_id,
-                           Calibration.kind == kind, Calibration.active.is_(True))
+                    .where(col(Calibration.robot_id) == robot_id,
+                           col(Calibration.camera_id) == camera_id,
+                           col(Calibration.kind) == kind, col(Calibration.active).is_(True))
                     .values(active=False))
     session.flush()
 
@@ -71,7 +72,7 @@ def active_calibration(engine: Engine, camera_id: Key, kind: Kind,
     with Session(engine, expire_on_commit=False) as session:
         return session.exec(select(Calibration).where(
             Calibration.robot_id == robot_id, Calibration.camera_id == camera_id,
-            Calibration.kind == kind, Calibration.active.is_(True))).first()
+            Calibration.kind == kind, col(Calibration.active).is_(True))).first()
 
 
 @validated
@@ -93,5 +94,5 @@ def list_calibrations(engine: Engine, camera_id: Key | None = None,
     if kind is not None:
         query = query.where(Calibration.kind == kind)
     with Session(engine, expire_on_commit=False) as session:
-        return list(session.exec(query.order_by(Calibration.created_at.desc(),
-                                                Calibration.id.desc())))
+        return list(session.exec(query.order_by(col(Calibration.created_at).desc(),
+                                                col(Calibration.id).desc())))

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Connection, Engine, create_engine, event, inspect, select, text
+from sqlalchemy import Connection, Engine, Table, create_engine, event, inspect, select, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import DatabaseError
-from sqlmodel import SQLModel
+from sqlmodel import SQLModel, col
 
 from lightwell.backend.robot_id import HOST_ROBOT_ID, check_robot_id
 from lightwell.backend.storage import models
@@ -256,10 +256,19 @@ def init_schema(engine: Engine, robot_id: str = HOST_ROBOT_ID) -> int:
     return SCHEMA_VERSION
 
 
-def _tables() -> list[Any]:
-    return [m.__table__ for m in (Run, CameraSampleRow, LightSampleRow, EventRow,
-                                  models.DiagnosticRow, models.Calibration,
-                                  models.FrameRow)]  # frame: made by create_all, no migration
+def _table(model: type[SQLModel]) -> Table:
+    """A table model's Core table (its ``__table__``, which SQLModel's types do not declare)."""
+    table = inspect(model).local_table
+    if not isinstance(table, Table):
+        raise TypeError(f"{model.__name__} is not a table model")
+    return table
+
+
+def _tables() -> list[Table]:
+    models_: tuple[type[SQLModel], ...] = (Run, CameraSampleRow, LightSampleRow, EventRow,
+                                           models.DiagnosticRow, models.Calibration,
+                                           models.FrameRow)  # frame: create_all, no migration
+    return [_table(m) for m in models_]
 
 
 # ---------------------------------------------------------------- start-up checks
@@ -291,16 +300,19 @@ def mark_interrupted_runs_aborted(engine: Engine, robot_id: str = HOST_ROBOT_ID)
     robot_id = check_robot_id(robot_id)
     aborted: list[int] = []
     with engine.begin() as conn:
-        running = conn.execute(select(Run.id, Run.started_at)
-                               .where(Run.status == "running", Run.robot_id == robot_id)).all()
+        running = conn.execute(select(col(Run.id), col(Run.started_at))
+                               .where(col(Run.status) == "running",
+                                      col(Run.robot_id) == robot_id)).all()
         for run_id, started_at in running:
+            assert run_id is not None  # a primary key
             ends = [started_at]
             for table in (CameraSampleRow, LightSampleRow, EventRow):
-                last = conn.execute(select(table.ts_utc).where(table.run_id == run_id)
-                                    .order_by(table.t_s.desc()).limit(1)).scalar()
+                last = conn.execute(select(col(table.ts_utc))
+                                    .where(col(table.run_id) == run_id)
+                                    .order_by(col(table.t_s).desc()).limit(1)).scalar()
                 if last is not None:
                     ends.append(last)
-            conn.execute(Run.__table__.update().where(Run.id == run_id)
+            conn.execute(_table(Run).update().where(col(Run.id) == run_id)
                          .values(status="aborted", ended_at=max(ends)))
             aborted.append(int(run_id))
     if aborted:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from sqlalchemy import Engine, delete, select
 from sqlalchemy.exc import SQLAlchemyError
+from sqlmodel import col
 
 from lightwell.backend.storage.models import CameraSampleRow, DiagnosticRow, LightSampleRow
 
@@ -41,17 +42,17 @@ def prune(engine: Engine, now_s: float, policy: RetentionPolicy,
     None: of every robot); rows deleted."""
     deleted = 0
     for table in TABLES:
-        mine = [] if robot_id is None else [table.robot_id == robot_id]
-        conditions = [(table.run_id.is_(None), now_s - policy.idle_s)]  # type: ignore[union-attr]
+        mine = [] if robot_id is None else [col(table.robot_id) == robot_id]
+        conditions = [(col(table.run_id).is_(None), now_s - policy.idle_s)]
         if policy.run_days is not None:
-            conditions.append((table.run_id.is_not(None),  # type: ignore[union-attr]
+            conditions.append((col(table.run_id).is_not(None),
                                now_s - policy.run_days * 86400.0))
         for which, before_s in conditions:
             while True:
-                ids = (select(table.id).where(which, table.t_s < before_s, *mine)
+                ids = (select(col(table.id)).where(which, col(table.t_s) < before_s, *mine)
                        .limit(CHUNK_ROWS))
                 with engine.begin() as conn:
-                    n = conn.execute(delete(table).where(table.id.in_(ids))).rowcount or 0
+                    n = conn.execute(delete(table).where(col(table.id).in_(ids))).rowcount or 0
                 deleted += n
                 if n < CHUNK_ROWS:
                     break

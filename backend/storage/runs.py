@@ -13,7 +13,7 @@ from typing import Annotated, Literal, get_args
 from pydantic import Field
 from sqlalchemy import Engine, func
 from sqlalchemy.exc import IntegrityError
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from lightwell.backend.robot_id import HOST_ROBOT_ID
 from lightwell.backend.storage.arguments import (
@@ -106,7 +106,7 @@ def list_runs(engine: Engine, limit: Limit = 100, offset: Offset = 0,
               robot_id: RobotId | None = None) -> list[Run]:
     """Runs, newest first: of every robot, or of ``robot_id``."""
     with Session(engine, expire_on_commit=False) as session:
-        query = select(Run).order_by(Run.started_at.desc(), Run.id.desc())
+        query = select(Run).order_by(col(Run.started_at).desc(), col(Run.id).desc())
         if robot_id is not None:
             query = query.where(Run.robot_id == robot_id)
         return list(session.exec(query.limit(limit).offset(offset)))

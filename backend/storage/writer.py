@@ -31,7 +31,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import Engine, insert
 from sqlalchemy.exc import DBAPIError, IntegrityError, StatementError
@@ -89,7 +89,7 @@ class BatchWriter:
         self.on_error = on_error
         self._lock = threading.Lock()
         self._buffer: list[Any] = []  # SQLModel instances or (table, dict) rows
-        self._pending: list[Row] = []  # taken from the buffer, not yet committed
+        self._pending: list[Row | Job] = []  # taken from the buffer, not yet committed
         self._pending_len = 0
         self._written = 0
         self._dropped = 0
@@ -139,7 +139,8 @@ class BatchWriter:
 
     def put_row(self, table: type[SQLModel], row: dict[str, Any]) -> bool:
         """Queue one row given as column values (no model instance needed)."""
-        if getattr(table, "__table__", None) is None:
+        sa_table = getattr(table, "__table__", None)
+        if sa_table is None:
             raise TypeError(f"table: expected a table model, got {table!r}")
         if not isinstance(row, dict):
             raise TypeError(f"row: expected a dict of column values, got {type(row).__name__}")
@@ -147,7 +148,7 @@ class BatchWriter:
             if self._closed or len(self._buffer) + self._pending_len >= self.capacity:
                 self._dropped += 1
                 return False
-            self._buffer.append((table.__table__, row))
+            self._buffer.append((sa_table, row))
             return True
 
     @property
@@ -278,7 +279,7 @@ class BatchWriter:
                 continue
             n = next((i for i, r in enumerate(self._pending) if isinstance(r, Job)),
                      len(self._pending))
-            batch = self._pending[:n]
+            batch = cast(list[Row], self._pending[:n])  # the jobs start at n
             try:
                 self._insert(batch)
             except IntegrityError as exc:
@@ -330,7 +331,7 @@ class BatchWriter:
         written."""
         rejected = 0
         for _ in range(n):
-            table, row = self._pending[0]
+            table, row = cast(Row, self._pending[0])  # no job in the first n
             try:
                 with self._engine.begin() as conn:
                     conn.execute(insert(table), [row])
