@@ -221,9 +221,9 @@ def calibrate(
     finally:
         hw.close()
     print(file=sys.stderr)
-    engine = storage.open_database(settings.url()).engine
+    engine = storage.open_database(settings.url(), robot_id=settings.robot_id).engine
     cal = storage.add_calibration(engine, camera, kind, data, activate=True,
-                                  notes="lightwell calibrate")
+                                  notes="lightwell calibrate", robot_id=settings.robot_id)
     lock.release()
     typer.echo(f"stored {kind} calibration {cal.id} for {camera} (active) in {settings.url()}")
 

@@ -136,12 +136,14 @@ class OperatorView:
 
     def recent_runs(self, limit: int) -> list[storage.Run]:
         """The ``limit`` newest stored runs, newest first."""
-        return storage.list_runs(self._service.engine, limit=limit)
+        return storage.list_runs(self._service.engine, limit=limit,
+                                 robot_id=self._service.robot_id)
 
     def shutdown_run_ids(self, limit: int) -> set[int]:
         """Runs the service ended on its way down (their ``run-shutdown`` events, the newest
         ``limit`` of them)."""
-        rows = storage.events(self._service.engine, kind=RUN_SHUTDOWN_EVENT, limit=limit)
+        rows = storage.events(self._service.engine, kind=RUN_SHUTDOWN_EVENT, limit=limit,
+                              robot_id=self._service.robot_id)
         return {int(r["run_id"]) for r in rows if r.get("run_id") is not None}
 
     def run(self, run_id: int) -> storage.Run | None:

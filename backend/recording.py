@@ -110,16 +110,18 @@ class Recording:
 # ---------------------------------------------------------------- retention
 
 
-def prune_frames(engine: Engine, data_dir: Path, before_s: float) -> int:
-    """Delete the frames of runs recorded before ``before_s`` (rig time): their files, their
-    rows, and run folders left empty. Frames deleted."""
+def prune_frames(engine: Engine, data_dir: Path, before_s: float, robot_id: str) -> int:
+    """Delete ``robot_id``'s frames of runs recorded before ``before_s`` (rig time): their
+    files, their rows, and run folders left empty (another robot's frames are its own to
+    prune, in its own data folder). Frames deleted."""
     table: Any = FrameRow.__table__  # type: ignore[attr-defined]
     t = table.c
     deleted = 0
     runs: set[int] = set()
     while True:
         query = (select(t.id, t.run_id, t.luma_path, t.thumbnail_path, t.raw_path)
-                 .where(t.run_id.is_not(None), t.t_s < before_s).limit(CHUNK_ROWS))
+                 .where(t.run_id.is_not(None), t.robot_id == robot_id, t.t_s < before_s)
+                 .limit(CHUNK_ROWS))
         with engine.connect() as conn:
             rows = conn.execute(query).all()
         if not rows:
@@ -152,10 +154,11 @@ class FramePruner:
     """:func:`prune_frames` every ``every_s`` on a daemon thread, with ``run_days`` (None:
     frames are kept, nothing runs)."""
 
-    def __init__(self, engine: Engine, data_dir: Path, run_days: float | None,
+    def __init__(self, engine: Engine, data_dir: Path, run_days: float | None, robot_id: str,
                  every_s: float = 60.0) -> None:
         self.engine, self.data_dir, self.run_days, self.every_s = (engine, data_dir, run_days,
                                                                   every_s)
+        self.robot_id = robot_id
         self.deleted = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -167,7 +170,8 @@ class FramePruner:
     def prune_now(self, now_s: float) -> int:
         if self.run_days is None:
             return 0
-        n = prune_frames(self.engine, self.data_dir, now_s - self.run_days * 86400.0)
+        n = prune_frames(self.engine, self.data_dir, now_s - self.run_days * 86400.0,
+                         self.robot_id)
         self.deleted += n
         return n
 

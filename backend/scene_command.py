@@ -40,13 +40,14 @@ def _naming(camera: str, exc: BaseException) -> str:
     return text if camera in text else f"camera {camera!r}: {text}"
 
 
-def _active(engine: Any, camera_id: str, kind: str) -> tuple[Any, int | None, str | None]:
+def _active(engine: Any, camera_id: str, kind: str, robot_id: str,
+            ) -> tuple[Any, int | None, str | None]:
     """(parsed model or None, calibration id, a note when one was refused)."""
     from lightwell.backend import storage
     from lightwell.controllers.crf import ResponseCurve
     from lightwell.controllers.vignette import VignetteModel
 
-    cal = storage.active_calibration(engine, camera_id, kind)
+    cal = storage.active_calibration(engine, camera_id, kind, robot_id)
     if cal is None:
         return None, None, None
     try:
@@ -111,9 +112,9 @@ def run_capture_scene(camera: str, rig: str | None, out: str | None, fmt: str | 
     except OSError as exc:
         _fail(f"LIGHTWELL_DATA_DIR: {settings.data_dir}: {exc.strerror or exc}", 2)
     try:
-        engine = storage.open_database(settings.url()).engine
-        response, response_id, note_r = _active(engine, camera, "response")
-        vignette, vignette_id, note_v = _active(engine, camera, "vignette")
+        engine = storage.open_database(settings.url(), robot_id=settings.robot_id).engine
+        response, response_id, note_r = _active(engine, camera, "response", settings.robot_id)
+        vignette, vignette_id, note_v = _active(engine, camera, "vignette", settings.robot_id)
         try:
             cam, close = _open_camera(config, camera)
         except (HardwareError, OSError) as exc:

@@ -134,7 +134,7 @@ class Service:
                                      heartbeat_timeout_s=settings.heartbeat_timeout_s)
         self.recording = Recording(self.supervisor.send, settings)  # frames of runs (recording.py)
         self.frame_pruner = FramePruner(self.engine, settings.data_dir,
-                                        settings.retention_run_days)
+                                        settings.retention_run_days, self.robot_id)
         self.on_close(self.frame_pruner.stop)
         for cam in rig.camera_ids:
             active = storage.active_calibration(self.engine, cam, "vignette", self.robot_id)

@@ -101,7 +101,7 @@ def _active_json(service: Service, camera_id: str, kind: str) -> tuple[str | Non
     from lightwell.controllers.crf import ResponseCurve
     from lightwell.controllers.vignette import VignetteModel
 
-    cal = storage.active_calibration(service.engine, camera_id, kind)
+    cal = storage.active_calibration(service.engine, camera_id, kind, service.robot_id)
     if cal is None:
         return None, None
     try:

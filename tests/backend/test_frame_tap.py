@@ -16,6 +16,7 @@ from lightwell.backend.export_mcap import McapExport, write_mcap
 from lightwell.backend.loop.frame_tap import FrameTap, folder_bytes
 from lightwell.backend.recorder import Recorder
 from lightwell.backend.recording import frames_dir, prune_frames
+from lightwell.backend.robot_id import HOST_ROBOT_ID
 from lightwell.backend.storage.models import FrameRow
 from lightwell.backend.telemetry import Event, FrameRecorded
 from lightwell.backend.worker.commands import SetRecording
@@ -145,21 +146,14 @@ def test_a_full_disk_stops_recording_once_and_keeps_what_was_written(tap, tmp_pa
     assert len(tap.sink_.frames()) == 2
 
 
-def test_a_read_only_folder_is_reported(tap, tmp_path):
-    folder = tmp_path / "ro"
-    folder.mkdir()
-    folder.chmod(0o500)
-    try:
-        _record(tap, folder)
-        tap.offer(*_cycle(0.0, 0), None)
-        assert tap.flush()
-    finally:
-        folder.chmod(0o700)
-    import os
-
-    if os.geteuid() == 0:  # root writes anyway
-        pytest.skip("root ignores the folder's permissions")
+def test_a_folder_that_cannot_be_made_is_reported(tap, tmp_path):
+    blocker = tmp_path / "a-file"  # a file where the frames' folder would go: no one can write
+    blocker.write_text("not a folder")  # there, root included (mode bits would not stop root)
+    _record(tap, blocker / "frames")
+    tap.offer(*_cycle(0.0, 0), None)
+    assert tap.flush()
     assert tap.sink_.events("recording-error") and not tap.sink_.frames()
+    assert blocker.read_text() == "not a folder"
 
 
 def test_the_queue_drops_instead_of_blocking(tmp_path):
@@ -237,9 +231,11 @@ def test_retention_deletes_old_frames_with_their_files(db, tmp_path):
     run_id = _recorded_run(db, tmp_path)
     folder = frames_dir(tmp_path, run_id)
     assert any(folder.rglob("*.png"))
-    assert prune_frames(db[0], tmp_path, before_s=101.5) == 4  # t = 100 and 101, 2 cameras
+    assert prune_frames(db[0], tmp_path, before_s=1e12, robot_id="another-robot") == 0
+    # t = 100 and 101, 2 cameras
+    assert prune_frames(db[0], tmp_path, before_s=101.5, robot_id=HOST_ROBOT_ID) == 4
     with Session(db[0]) as session:
         assert [r.t_s for r in session.exec(select(FrameRow))] == [102.0, 102.0]
     assert len(list(folder.rglob("*.*"))) == 4  # luma + thumbnail of the 2 frames left
-    assert prune_frames(db[0], tmp_path, before_s=1e12) == 2
+    assert prune_frames(db[0], tmp_path, before_s=1e12, robot_id=HOST_ROBOT_ID) == 2
     assert not folder.exists()
