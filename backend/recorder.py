@@ -45,8 +45,9 @@ ROW_OF: dict[type[Telemetry], type[SQLModel]] = {
 }
 
 #: Columns a row has that its message does not: the database's own bookkeeping, and whose row
-#: it is (the recording service's robot: several may share one database).
-BOOKKEEPING = frozenset({"id", "run_id", "robot_id", "ts_utc"})
+#: it is (the recording service's robot: several may share one database) — the columns of
+#: :class:`~lightwell.backend.storage.models.TelemetryRow` but the time, which messages carry.
+BOOKKEEPING = frozenset(storage.models.TelemetryRow.model_fields) - {"t_s"}
 
 DIAGNOSTICS_PERIOD_S = 1.0
 

@@ -101,7 +101,19 @@ class Run(SQLModel, table=True):
                                               sa_column=Column(JSON, nullable=False))
 
 
-class CameraSampleRow(SQLModel, table=True):
+class TelemetryRow(SQLModel):
+    """The columns every row of the loop's telemetry has besides the message's own: its key, its
+    run (None: recorded outside a run), its robot, the rig-clock time ``t_s`` and the wall time
+    it was stored. Not a table; the tables below add their message's fields."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
+    robot_id: str = _robot_field()
+    t_s: float
+    ts_utc: datetime = _utc_field(default_factory=utcnow)
+
+
+class CameraSampleRow(TelemetryRow, table=True):
     """One frame of one camera: the settings that produced it and what the controller saw."""
 
     __tablename__: ClassVar[str] = "camera_sample"
@@ -113,11 +125,6 @@ class CameraSampleRow(SQLModel, table=True):
         Index("ix_camera_sample_robot_t", "robot_id", "t_s"),
     )
 
-    id: int | None = Field(default=None, primary_key=True)
-    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
-    robot_id: str = _robot_field()
-    t_s: float
-    ts_utc: datetime = _utc_field(default_factory=utcnow)
     camera_id: str
     sequence: int = 0
     brightness: float
@@ -129,7 +136,7 @@ class CameraSampleRow(SQLModel, table=True):
     bracket_level: str | None = None
 
 
-class LightSampleRow(SQLModel, table=True):
+class LightSampleRow(TelemetryRow, table=True):
     """One reading of the light: duty applied and the driver's status."""
 
     __tablename__: ClassVar[str] = "light_sample"
@@ -139,11 +146,6 @@ class LightSampleRow(SQLModel, table=True):
         Index("ix_light_sample_robot_t", "robot_id", "t_s"),
     )
 
-    id: int | None = Field(default=None, primary_key=True)
-    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
-    robot_id: str = _robot_field()
-    t_s: float
-    ts_utc: datetime = _utc_field(default_factory=utcnow)
     duty: float
     power_w: float | None = None
     current_a: float | None = None
@@ -152,7 +154,7 @@ class LightSampleRow(SQLModel, table=True):
     fault: str | None = None
 
 
-class EventRow(SQLModel, table=True):
+class EventRow(TelemetryRow, table=True):
     """Something worth a line in the log: a worker restart, a camera going offline, a DB error."""
 
     __tablename__: ClassVar[str] = "event"
@@ -163,11 +165,6 @@ class EventRow(SQLModel, table=True):
         Index("ix_event_robot_t", "robot_id", "t_s"),
     )
 
-    id: int | None = Field(default=None, primary_key=True)
-    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
-    robot_id: str = _robot_field()
-    t_s: float
-    ts_utc: datetime = _utc_field(default_factory=utcnow)
     level: str = "info"
     kind: str
     message: str = ""
@@ -175,7 +172,7 @@ class EventRow(SQLModel, table=True):
         default=None, sa_column=Column(JSON(none_as_null=True), nullable=True))
 
 
-class DiagnosticRow(SQLModel, table=True):
+class DiagnosticRow(TelemetryRow, table=True):
     """A controller's diagnostics at one instant: PID components, weights, the GP fit."""
 
     __tablename__: ClassVar[str] = "diagnostic"
@@ -183,11 +180,6 @@ class DiagnosticRow(SQLModel, table=True):
                       Index("ix_diagnostic_t", "t_s"),
                       Index("ix_diagnostic_robot_t", "robot_id", "t_s"))
 
-    id: int | None = Field(default=None, primary_key=True)
-    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
-    robot_id: str = _robot_field()
-    t_s: float
-    ts_utc: datetime = _utc_field(default_factory=utcnow)
     mode: str
     data: dict[str, Any] = Field(default_factory=dict, sa_column=Column(JSON, nullable=False))
 
@@ -217,7 +209,7 @@ class Calibration(SQLModel, table=True):
 SAMPLE_TABLES: dict[str, type[SQLModel]] = {"camera": CameraSampleRow, "light": LightSampleRow}
 
 
-class FrameRow(SQLModel, table=True):
+class FrameRow(TelemetryRow, table=True):
     """One recorded frame of a run (:mod:`lightwell.backend.loop.frame_tap`): its metadata here,
     its images as files under the run's frame folder (``<data_dir>/frames/run-<id>``; the paths
     are relative to it): the observation luma (PNG), the colour thumbnail (JPEG) and, when asked
@@ -229,11 +221,6 @@ class FrameRow(SQLModel, table=True):
         Index("ix_frame_camera_t", "camera_id", "t_s"),
     )
 
-    id: int | None = Field(default=None, primary_key=True)
-    run_id: int | None = Field(default=None, foreign_key="run.id", nullable=True)
-    robot_id: str = _robot_field()
-    t_s: float
-    ts_utc: datetime = _utc_field(default_factory=utcnow)
     camera_id: str
     sequence: int = 0
     exposure_us: float
