@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, status
@@ -17,6 +18,7 @@ from lightwell.backend.api.schemas import (
 from lightwell.backend.control_state import ControlState
 from lightwell.controllers import registry
 from lightwell.controllers.field_error import FieldError
+from lightwell.hardware.base import LightStatus
 
 router = APIRouter(tags=["control"])
 
@@ -55,12 +57,10 @@ def put_manual(body: ManualSettings, service: ServiceDep) -> ControlOut:
 def get_light(service: ServiceDep) -> LightOut:
     last = service.hub.light_history[-1] if service.hub.light_history else None
     backend = service.rig.light.backend if service.rig.light else None
-    if last is None:
-        return LightOut(backend=backend, duty=None, power_w=None, current_a=None,
-                        bus_voltage_v=None, temperature_c=None, fault=None)
-    return LightOut(backend=backend, duty=last.duty, power_w=last.power_w,
-                    current_a=last.current_a, bus_voltage_v=last.bus_voltage_v,
-                    temperature_c=last.temperature_c, fault=last.fault)
+    # the light's reading as the driver reports it (hardware.base.LightStatus, field for field)
+    reading = {f.name: getattr(last, f.name) if last is not None else None
+               for f in dataclasses.fields(LightStatus)}
+    return LightOut(backend=backend, **reading)
 
 
 @router.put("/light", response_model=ControlOut, dependencies=[TokenDep], responses={409: {}})

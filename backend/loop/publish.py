@@ -9,6 +9,7 @@ every one.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping
 
 from lightwell.backend.control_state import ControlState
@@ -69,10 +70,7 @@ class Publisher:
             if not up:
                 self.sink(CameraSample(now_s, camera_id=cam_id, online=False, standard=False))
         if light_status is not None:
-            self.sink(LightSample(
-                now_s, duty=light_status.duty, power_w=light_status.power_w,
-                current_a=light_status.current_a, bus_voltage_v=light_status.bus_voltage_v,
-                temperature_c=light_status.temperature_c, fault=light_status.fault))
+            self.sink(LightSample(now_s, **dataclasses.asdict(light_status)))  # same fields
         if decision is not None and self._diags_due.ready("diag", now_s):
             if self._diags.ready("diag", now_s, self.shedder.rate_factor):
                 self.sink(Diagnostics(now_s, mode=state.mode, model=decision.diagnostics))

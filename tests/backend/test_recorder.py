@@ -111,3 +111,14 @@ def test_diagnostics_once_a_second_and_events_as_they_come(recorder):
 def test_stopping_without_a_run_is_a_conflict(recorder):
     with pytest.raises(storage.RunConflictError):
         recorder.stop_run()
+
+
+def test_the_light_reading_is_spelled_once():
+    """The driver's LightStatus is the telemetry LightSample (plus its time) and the API's
+    LightOut (plus the backend's name): the same fields, copied by name, never by hand."""
+    from lightwell.backend.api.schemas import LightOut
+    from lightwell.hardware.base import LightStatus
+
+    reading = {f.name for f in dataclasses.fields(LightStatus)}
+    assert {f.name for f in dataclasses.fields(LightSample)} == reading | {"t_s"}
+    assert set(LightOut.model_fields) == reading | {"backend"}
