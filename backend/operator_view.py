@@ -22,6 +22,7 @@ from typing import Any, Literal
 from lightwell.backend import storage
 from lightwell.backend.control_state import ControlState
 from lightwell.backend.hub import Subscriber
+from lightwell.backend.recording import RecordingConfig, RecordingOut
 from lightwell.backend.rig_geometry import RigGeometry, rig_geometry
 from lightwell.backend.service import RUN_SHUTDOWN_EVENT, ControlListener, Service
 from lightwell.backend.status import ServiceStatus, WorkerStatus
@@ -129,6 +130,14 @@ class OperatorView:
     def start_run(self, name: str) -> storage.Run:
         """Start a run named ``name`` (ValueError or StorageError when it cannot)."""
         return self._service.start_run(name)
+
+    def recording(self) -> RecordingOut:
+        """What runs record (frames per camera per second, brackets, raw), and where."""
+        return self._service.recording.out()
+
+    def set_recording(self, config: RecordingConfig) -> RecordingOut:
+        """Change what runs record (the running run's recording changes at once)."""
+        return self._service.recording.update(config)
 
     def stop_run(self) -> storage.Run:
         """Stop the running run as "completed" (ValueError or StorageError when it cannot)."""

@@ -17,6 +17,7 @@ from viser import uplot
 
 from lightwell.backend import storage
 from lightwell.backend.operator_view import OperatorView
+from lightwell.backend.recording import RecordingConfig, RecordingOut
 from lightwell.frontend._common import (
     NO_LEGEND,
     PADDING,
@@ -101,6 +102,17 @@ def review_arrays(camera_rows: list[dict], light_rows: list[dict],
     return (x, *cams), (lt, duty, power)
 
 
+def recording_markdown(rec: RecordingOut) -> str:
+    """One line: what runs record now, and into which folder."""
+    if not rec.enabled:
+        return "Runs record no frames."
+    what = "standard and bracketed frames" if rec.brackets else "standard frames"
+    raw = ", with the raw mosaic" if rec.full_resolution else ""
+    where = f" into {md_text(rec.folder)}" if rec.folder else ""
+    return (f"Runs record {what} at {rec.rate_hz:g} per s per camera{raw}{where} "
+            f"(budget {rec.budget_mb:g} MB a run).")
+
+
 class RunsPanel:
     def __init__(self, server: viser.ViserServer, view: OperatorView,
                  notify: Callable[[viser.ClientHandle | None, str, str], None]) -> None:
@@ -111,6 +123,18 @@ class RunsPanel:
         self.start = gui.add_button("Start run", color="green")
         self.stop = gui.add_button("Stop run", color="red")
         self.recent = gui.add_markdown("*no runs recorded yet*")
+        rec = view.recording()
+        with gui.add_folder("Recording", expand_by_default=False):
+            self.rec_on = gui.add_checkbox("Record frames", rec.enabled,
+                                           hint="the cameras' frames, in every run")
+            self.rec_hz = gui.add_slider("Frames per s per camera", min=0.5, max=10.0, step=0.5,
+                                         initial_value=min(10.0, max(0.5, rec.rate_hz)))
+            self.rec_brackets = gui.add_checkbox("Bracketed frames too", rec.brackets)
+            self.rec_raw = gui.add_checkbox("Full-resolution raw frames", rec.full_resolution,
+                                            hint="the raw mosaic as PNG: large")
+            self.rec_info = gui.add_markdown(recording_markdown(rec))
+        for handle in (self.rec_on, self.rec_hz, self.rec_brackets, self.rec_raw):
+            handle.on_update(self._recording_changed)
         with gui.add_folder("Review a stored run"):
             self.pick = gui.add_dropdown("Run", (NO_RUN,), initial_value=NO_RUN)
             self.load = gui.add_button("Load curves")
@@ -139,6 +163,17 @@ class RunsPanel:
         self.stop.on_click(self._stop)
         self.load.on_click(self._load)
         self.refresh()
+
+    def _recording_changed(self, _event: viser.GuiEvent) -> None:
+        self.apply_recording()
+
+    def apply_recording(self) -> RecordingOut:
+        """What the recording controls say, as the runs' recording (PUT /recording's path)."""
+        out = self.view.set_recording(RecordingConfig(
+            enabled=bool(self.rec_on.value), rate_hz=float(self.rec_hz.value),
+            brackets=bool(self.rec_brackets.value), full_resolution=bool(self.rec_raw.value)))
+        self.rec_info.content = recording_markdown(out)
+        return out
 
     def _start(self, event: viser.GuiEvent) -> None:
         try:

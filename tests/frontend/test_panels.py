@@ -257,3 +257,24 @@ def test_runs_listed_by_name_time_and_ending(tmp_path: Path, server: viser.Viser
 
 def test_runs_markdown_empty() -> None:
     assert runs_markdown([]) == "*no runs recorded yet*"
+
+
+def test_the_runs_panel_sets_what_runs_record(tmp_path: Path, server: viser.ViserServer) -> None:
+    """The dashboard's recording controls go the way PUT /recording goes: the service's
+    recording changes, and the panel says what is recorded now."""
+    service = Service(Settings(data_dir=tmp_path), default_rig(), start_worker=False)
+    try:
+        panel = RunsPanel(server, OperatorView(service), lambda *_: None)
+        assert panel.rec_on.value and not panel.rec_raw.value
+        panel.rec_hz.value = 4.0
+        panel.rec_raw.value = True
+        panel.rec_brackets.value = True
+        out = panel.apply_recording()
+        assert (out.rate_hz, out.full_resolution, out.brackets) == (4.0, True, True)
+        assert service.recording.out() == out
+        assert "bracketed" in panel.rec_info.content and "raw mosaic" in panel.rec_info.content
+        panel.rec_on.value = False
+        assert not panel.apply_recording().enabled
+        assert panel.rec_info.content == "Runs record no frames."
+    finally:
+        service.close()
