@@ -22,6 +22,8 @@ import typer
 from lightwell.backend.loop.capture_scene import (
     SceneCaptureError,
     capture_scene,
+)
+from lightwell.backend.loop.scene_files import (
     check_output,
     default_scene_path,
     save_scene,

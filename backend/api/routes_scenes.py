@@ -25,6 +25,8 @@ from lightwell.backend import storage
 from lightwell.backend.api.deps import ServiceDep, TokenDep
 from lightwell.backend.loop.capture_scene import (
     SceneCaptureError,
+)
+from lightwell.backend.loop.scene_files import (
     check_output,
     default_scene_path,
 )

@@ -37,25 +37,15 @@ in camera RGB (no colour calibration), scaled so its mean luminance is 1: Debeve
 to an offset, so absolute radiance is not (evaluate rescales to its scenario's lux anyway).
 
 The scene and the camera must hold still for the capture (a second or two): frames are not
-registered. ``save_scene`` writes ``.hdr`` (Radiance RGBE, ``cv2.imwrite``) or ``.exr``
-(32-bit float, the OpenEXR package) and the JSON sidecar (:mod:`lightwell.hardware.sim.
-scene_sidecar`) atomically, then reads the map back as ``lightwell evaluate --scene`` will.
-``run_in_loop`` runs a capture inside the worker (``CaptureScene``): the bracket is grabbed
-between control cycles, the merge made on a thread of lower priority while control carries on.
+registered. :mod:`~lightwell.backend.loop.scene_files` writes the map and its sidecar;
+:mod:`~lightwell.backend.loop.scene_worker` runs a capture inside the worker.
 """
 
 from __future__ import annotations
 
-import contextlib
-import datetime as dt
-import json
 import math
-import os
-import re
-import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
@@ -70,15 +60,11 @@ from lightwell.hardware.base import (
     Camera,
     CameraError,
     Frame,
-    HardwareError,
     pixel_format_bit_depth,
 )
-from lightwell.hardware.sim.scene_sidecar import SIDECAR_FORMAT, sidecar_path
 
 if TYPE_CHECKING:
-    from lightwell.backend.loop.engine import ControlLoop
-    from lightwell.backend.rig import CameraMount
-    from lightwell.backend.worker.commands import CaptureScene
+    pass
 
 SCENE_SUFFIXES = (".hdr", ".exr")
 #: The 8-bit levels the merge weighs (ResponseCurve.calibrate's reliable_min, reliable_max):
@@ -391,196 +377,3 @@ def capture_scene(cam: Camera, limits: ExposureLimits, *, response: ResponseCurv
                                                  progress=progress)
     return merge_scene(cam.camera_id, raws, settings, pixel_format, response=response,
                        vignette=vignette, seed=seed, sources=sources)
-
-
-# -- geometry and files -----------------------------------------------------------------------
-
-def scene_geometry(mount: CameraMount | None, width: int, height: int,
-                   vignette: VignetteModel | None = None) -> dict[str, Any]:
-    """The camera's geometry as the rig defines it (``[[cameras]] mount``, or a simulated rig's
-    scenario): resolution, fields of view and focal length (pinhole), pointing; the pixel pitch
-    from the vignette calibration when there is one (the rig file has none)."""
-    geo: dict[str, Any] = {"projection": "planar", "width": width, "height": height}
-    if mount is not None:
-        hfov = math.radians(mount.hfov_deg)
-        focal_px = (width / 2.0) / math.tan(hfov / 2.0)
-        geo.update({
-            "hfov_deg": mount.hfov_deg,
-            "vfov_deg": round(math.degrees(2.0 * math.atan(height / 2.0 / focal_px)), 4),
-            "focal_px": round(focal_px, 4), "yaw_deg": mount.yaw_deg,
-            "pitch_deg": mount.pitch_deg, "geometry_source": "rig"})
-    else:
-        geo.update({"hfov_deg": None, "vfov_deg": None, "focal_px": None,
-                    "geometry_source": "none: the rig gives this camera no mount"})
-    geo["pixel_pitch_mm"] = vignette.pitch_mm(width) if vignette is not None else None
-    return geo
-
-
-def default_scene_path(data_dir: Path, camera_id: str, fmt: str = "hdr",
-                       now: dt.datetime | None = None) -> Path:
-    """``<data_dir>/scenes/<camera>-<UTC time>.<fmt>``."""
-    if fmt not in ("hdr", "exr"):
-        raise SceneCaptureError(f"format: must be 'hdr' or 'exr', got {fmt!r}")
-    stamp = (now or dt.datetime.now(dt.UTC)).strftime("%Y%m%dT%H%M%S%fZ")
-    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", camera_id)
-    return Path(data_dir) / "scenes" / f"{safe}-{stamp}.{fmt}"
-
-
-def check_output(path: str | Path, *, make_parent: bool = False) -> Path:
-    """``path`` if a scene can be written there: a .hdr or .exr name (the OpenEXR package
-    installed for .exr), not a directory, in an existing writable directory — or, with
-    ``make_parent``, one that can be created (its nearest existing ancestor is a writable
-    directory; :func:`save_scene` creates it). SceneCaptureError naming the problem otherwise;
-    nothing is written or created here."""
-    p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix not in SCENE_SUFFIXES:
-        raise SceneCaptureError(f"{p}: the file name must end in .hdr (Radiance RGBE) or .exr "
-                                "(OpenEXR)")
-    if suffix == ".exr":
-        try:
-            import OpenEXR  # noqa: F401  (optional: the test extra)
-        except ImportError:
-            raise SceneCaptureError(f"{p}: writing .exr needs the OpenEXR package (pip install "
-                                    "OpenEXR), or write .hdr") from None
-    if p.is_dir():
-        raise SceneCaptureError(f"{p}: is a directory")
-    parent = p.parent
-    if make_parent:
-        while not parent.exists() and parent != parent.parent:
-            parent = parent.parent
-    if not parent.is_dir():
-        why = "not a directory" if parent.exists() else "no such directory"
-        raise SceneCaptureError(f"{parent}: {why}")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise SceneCaptureError(f"{parent}: directory is not writable")
-    for existing in (p, sidecar_path(p)):
-        if existing.exists() and not os.access(existing, os.W_OK):
-            raise SceneCaptureError(f"{existing}: exists and is not writable")
-    return p
-
-
-def _write_map(path: Path, radiance_bgr: np.ndarray) -> None:
-    if path.suffix.lower() == ".exr":
-        import OpenEXR
-
-        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-        channels = {name: np.ascontiguousarray(radiance_bgr[..., i])
-                    for i, name in enumerate("BGR")}
-        with OpenEXR.File(header, channels) as f:
-            f.write(str(path))
-        return
-    if not cv2.imwrite(str(path), radiance_bgr):
-        raise OSError(f"OpenCV could not write {path}")
-
-
-def save_scene(capture: SceneCapture, path: str | Path, geometry: dict[str, Any], *,
-               make_parent: bool = False) -> tuple[Path, Path]:
-    """Write the map (.hdr or .exr by the suffix) and its sidecar; (map, sidecar) paths.
-
-    Both are written to temporary names in the same directory and renamed into place, the map
-    read back first as ``lightwell evaluate --scene`` reads it: a failure leaves no file
-    behind. ``make_parent``: create the directory first (see :func:`check_output`)."""
-    from lightwell.hardware.sim.scene_hdr import load_radiance
-
-    out = check_output(path, make_parent=make_parent)
-    if make_parent:
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise SceneCaptureError(f"{out.parent}: cannot create the directory "
-                                    f"({exc.strerror or exc})") from None
-    side = sidecar_path(out)
-    tag = f".{out.stem}.{os.getpid()}.tmp"
-    tmp_map = out.with_name(tag + out.suffix.lower())
-    tmp_side = out.with_name(tag + ".json")
-    doc = {"format": SIDECAR_FORMAT, "file": out.name,
-           "captured_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-           **geometry, **capture.metadata()}
-    try:
-        _write_map(tmp_map, np.ascontiguousarray(capture.radiance_bgr, dtype=np.float32))
-        back = load_radiance(tmp_map)
-        if back.shape != capture.radiance_bgr.shape:
-            raise SceneCaptureError(f"{out}: read back as {back.shape}, wrote "
-                                    f"{capture.radiance_bgr.shape}")
-        tmp_side.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        os.replace(tmp_map, out)
-        os.replace(tmp_side, side)
-    except OSError as exc:
-        raise SceneCaptureError(f"{out}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        for tmp in (tmp_map, tmp_side):
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-    return out, side
-
-
-# -- inside the worker ------------------------------------------------------------------------
-
-_merging: threading.Thread | None = None  # the worker's merge in progress (one at a time)
-
-
-def run_in_loop(loop: ControlLoop, command: CaptureScene) -> None:
-    """Carry out a ``CaptureScene`` command in the worker. The bracket is grabbed here, between
-    control cycles, as a calibration is (``ControlLoop.release_camera``: the loop's grab in
-    flight is let finish), the worker's heartbeat beating after every frame, the camera's
-    settings restored after.
-    The merge and the files (seconds for a 7 MP camera) are then made on a thread of lower
-    priority while control carries on. The outcome is an event: ``scene-captured`` (data: file,
-    sidecar, camera_id, response source, resolved fraction) or ``scene-capture-failed`` (data:
-    camera_id, file, error)."""
-    global _merging
-    from lightwell.backend.rig import CameraMount
-
-    cam_id = command.camera_id
-    name = Path(command.path).name
-
-    def failed(exc: BaseException) -> None:
-        loop.event("error", "scene-capture-failed", f"scene capture on {cam_id}: {exc}"[:500],
-                   camera_id=cam_id, file=name, error=str(exc)[:500])
-
-    try:
-        if _merging is not None and _merging.is_alive():
-            raise SceneCaptureError("another scene is still being merged; try again shortly")
-        if cam_id not in loop.cameras:
-            raise SceneCaptureError(f"camera_id: unknown camera {cam_id!r}")
-        response = (ResponseCurve.from_json(command.response_json)
-                    if command.response_json else None)
-        vignette = (VignetteModel.from_json(command.vignette_json)
-                    if command.vignette_json else None)
-        mount = CameraMount.model_validate_json(command.mount_json) if command.mount_json else None
-        out = check_output(command.path, make_parent=True)
-        cam, current = loop.cameras[cam_id], loop.settings[cam_id]
-        loop.release_camera(cam_id)  # the capture grabs the camera itself
-        raws, settings, pixel_format = capture_stack(
-            cam, loop.limits, step_stops=command.step_stops, timeout_s=loop.grab_timeout_s,
-            current=current, progress=lambda _done, _total: loop.heartbeat())
-    except (HardwareError, ValueError, OSError, cv2.error) as exc:  # never the worker's crash
-        failed(exc)
-        return
-
-    def finish() -> None:
-        with contextlib.suppress(OSError):  # Linux: a thread's own nice value
-            tid = threading.get_native_id()
-            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid)
-                                                     + 10))
-        try:
-            capture = merge_scene(
-                cam_id, raws, settings, pixel_format, response=response, vignette=vignette,
-                sources={"response_id": command.response_id,
-                         "vignette_id": command.vignette_id, "rig": command.rig_name})
-            geometry = scene_geometry(mount, capture.width, capture.height, vignette)
-            map_path, side = save_scene(capture, out, geometry, make_parent=True)
-        except (ValueError, OSError, cv2.error, MemoryError) as exc:
-            failed(exc)
-            return
-        loop.event("info", "scene-captured",
-                   f"scene of {cam_id} written to {map_path.name} ({len(capture.bracket)} "
-                   f"exposures, response {capture.response_source}, "
-                   f"{capture.resolved_fraction:.1%} of pixels resolved)",
-                   camera_id=cam_id, file=map_path.name, sidecar=side.name,
-                   response=capture.response_source, vignette_corrected=vignette is not None,
-                   exposures=len(capture.bracket), resolved_fraction=capture.resolved_fraction)
-
-    _merging = threading.Thread(target=finish, name="scene-merge", daemon=True)
-    _merging.start()

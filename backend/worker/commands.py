@@ -60,7 +60,7 @@ class Calibrate:
 @dataclass(frozen=True)
 class CaptureScene:
     """Bracket one camera across the rig's exposure limits, merge a radiance map and write it
-    (with its JSON sidecar) to ``path`` (lightwell.backend.loop.capture_scene.run_in_loop);
+    (with its JSON sidecar) to ``path`` (lightwell.backend.loop.scene_worker.run_in_loop);
     control of that camera pauses meanwhile. The service looks up what the worker has no
     database for: the camera's active response and vignette calibrations (JSON, None: none)
     and its rig mount (CameraMount JSON, None: none)."""

@@ -64,7 +64,7 @@ def handle(command: WorkerCommand, loop: ControlLoop, hardware: RigHardware, out
             case Calibrate(camera_id=camera_id, calibration=kind):
                 outbox.put(loop.calibrate(camera_id, kind))
             case CaptureScene():  # between cycles, like a calibration; reports an event
-                from lightwell.backend.loop.capture_scene import run_in_loop
+                from lightwell.backend.loop.scene_worker import run_in_loop
 
                 run_in_loop(loop, command)
             case SetRecording():  # frames of a run to disk, on the tap's writer thread

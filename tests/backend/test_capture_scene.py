@@ -30,11 +30,13 @@ from lightwell.backend.loop.capture_scene import (
     RELIABLE_LEVELS,
     SceneCaptureError,
     capture_scene,
-    check_output,
     demosaic,
     merge_debevec,
-    save_scene,
     scene_bracket_us,
+)
+from lightwell.backend.loop.scene_files import (
+    check_output,
+    save_scene,
     scene_geometry,
 )
 from lightwell.backend.rig import CameraMount
