@@ -313,13 +313,18 @@ def replay(
     params: str = typer.Option(None, "--params", help="the mode's parameters as a JSON object"),
     as_json: bool = typer.Option(False, "--json", help="one JSON line per step, then a "
                                  "summary line"),
+    closed_loop: bool = typer.Option(False, "--closed-loop", help="expose each decision on "
+                                     "the recorded scene (needs a run with brackets)"),
+    start_us: float = typer.Option(None, "--start-us", help="closed loop: start every camera "
+                                   "at this exposure (0 dB; default: the run's first)"),
 ) -> None:
     """Drive a controller OPEN LOOP over a run's recorded standard frames and compare each
-    decision with what the run commanded next (stops of exposure value, duty). Closed loop
-    through the emulated camera and bracketed frames are not replayed."""
+    decision with what the run commanded next (stops of exposure value, duty). With
+    --closed-loop (a run recorded with brackets): each decision is exposed on the scene
+    estimated from that instant's bracket and fed back (brightness reached, clipped share)."""
     from lightwell.backend.replay import run_replay
 
-    raise typer.Exit(run_replay(run, mode, params, as_json))
+    raise typer.Exit(run_replay(run, mode, params, as_json, closed_loop, start_us))
 
 
 def main() -> None:

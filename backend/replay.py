@@ -14,8 +14,9 @@ Differences are in stops of exposure value (e = t · 10^(g/20)): ``|log2(e_repla
 Replaying a run with its own mode and parameters is a consistency check (not exactly zero: the
 live loop stepped at the camera rate, the replay steps at the recording rate).
 
-Not done: closed loop through the emulated camera (from full brackets); bracketed
-(non-standard) frames are not fed to the controller.
+Closed loop through the emulated camera, where the run recorded full brackets:
+:mod:`lightwell.backend.replay_closed` (``--closed-loop``). Open loop, bracketed (non-standard)
+frames are not fed to the controller.
 
 :func:`load_recorded_run` reads the rows (the only function touching the database);
 :func:`group_cycles`, :func:`replay_frames` and :func:`summarise` are pure functions of them.
@@ -34,7 +35,7 @@ from typing import Any
 import cv2
 import numpy as np
 from pydantic import ValidationError
-from sqlalchemy import Engine, true
+from sqlalchemy import Engine, false, true
 from sqlmodel import Session, col, select
 
 from lightwell.backend.recording import frames_dir
@@ -63,6 +64,7 @@ class RecordedFrame:
     gain_db: float
     duty: float | None
     luma_path: str
+    bracket_level: str | None = None
 
     @property
     def settings(self) -> CameraSettings:
@@ -79,6 +81,8 @@ class RecordedRun:
     config: ControlConfig
     frames: list[RecordedFrame]
     folder: Path
+    brackets: list[RecordedFrame] = field(default_factory=list)  # the non-standard frames
+    state: dict[str, Any] = field(default_factory=dict)  # the run's controller_config
 
 
 @dataclass(frozen=True)
@@ -130,7 +134,7 @@ def _frame(row: FrameRow) -> RecordedFrame:
     return RecordedFrame(t_s=float(row.t_s), camera_id=row.camera_id, sequence=int(row.sequence),
                          exposure_us=float(row.exposure_us), gain_db=float(row.gain_db),
                          duty=None if row.duty is None else float(row.duty),
-                         luma_path=row.luma_path)
+                         luma_path=row.luma_path, bracket_level=row.bracket_level)
 
 
 def control_config(run: Run, cameras: Sequence[str]) -> ControlConfig:
@@ -165,6 +169,9 @@ def load_recorded_run(engine: Engine, data_dir: Path, run_id: int) -> RecordedRu
             select(FrameRow).where(FrameRow.run_id == run_id, col(FrameRow.standard) == true())
             .order_by(col(FrameRow.t_s), col(FrameRow.id))).all()
         frames = [_frame(r) for r in rows]
+        brackets = [_frame(r) for r in session.exec(
+            select(FrameRow).where(FrameRow.run_id == run_id, col(FrameRow.standard) == false())
+            .order_by(col(FrameRow.t_s), col(FrameRow.id))).all()]
     if not frames:
         raise FieldError("run", f"run {run_id} has no recorded frames; {NO_FRAMES_HINT}")
     state = run.controller_config or {}
@@ -173,7 +180,8 @@ def load_recorded_run(engine: Engine, data_dir: Path, run_id: int) -> RecordedRu
     cameras = sorted({f.camera_id for f in frames})
     return RecordedRun(run_id=run_id, mode=mode, params=params,
                        config=control_config(run, cameras), frames=frames,
-                       folder=frames_dir(data_dir, run_id))
+                       folder=frames_dir(data_dir, run_id), brackets=brackets,
+                       state=dict(state))
 
 
 def png_loader(folder: Path) -> ImageLoader:
@@ -384,9 +392,11 @@ def report_lines(result: ReplayResult, as_json: bool) -> list[str]:
     return lines
 
 
-def run_replay(run_id: int, mode: str | None, params_json: str | None, as_json: bool) -> int:
-    """``lightwell replay``: the exit code (2: bad input, an unknown run or one without frames;
-    1: the controller failed). Errors are one line on stderr. Reads only."""
+def run_replay(run_id: int, mode: str | None, params_json: str | None, as_json: bool,
+               closed_loop: bool = False, start_us: float | None = None) -> int:
+    """``lightwell replay``: the exit code (2: bad input, an unknown run or one without frames
+    (closed loop: without brackets); 1: the controller failed). Errors are one line on stderr.
+    Reads only. ``start_us``: closed loop, every camera starts at that exposure (0 dB)."""
     import sys
 
     from lightwell.backend import storage
@@ -416,6 +426,8 @@ def run_replay(run_id: int, mode: str | None, params_json: str | None, as_json: 
             return fail(2, str(exc))
     finally:
         engine.dispose()
+    if closed_loop:
+        return _run_closed(recorded, name, chosen, as_json, start_us, fail)
     cycles = group_cycles(recorded.frames)
     try:
         steps, missing = replay_frames(controller, cycles, png_loader(recorded.folder))
@@ -428,4 +440,23 @@ def run_replay(run_id: int, mode: str | None, params_json: str | None, as_json: 
     if missing:
         print(f"warning: {missing} frame image(s) missing on disk (pruned?): skipped",
               file=sys.stderr)
+    return 0
+
+
+def _run_closed(recorded: RecordedRun, name: str, chosen: dict[str, Any], as_json: bool,
+                start_us: float | None, fail: Callable[[int, str], int]) -> int:
+    from lightwell.backend.replay_closed import closed_report_lines, replay_run_closed
+
+    if start_us is not None and not (math.isfinite(start_us) and start_us > 0):
+        return fail(2, f"start_us: expected a positive exposure, got {start_us!r}")
+    cams = sorted({f.camera_id for f in recorded.frames})
+    start = None if start_us is None else {c: CameraSettings(start_us, 0.0) for c in cams}
+    try:
+        result = replay_run_closed(recorded, name, chosen, start=start)
+    except FieldError as exc:
+        return fail(2, str(exc))
+    except Exception as exc:  # a controller refusing an emulated frame
+        return fail(1, f"{name}: {type(exc).__name__}: {exc}")
+    for line in closed_report_lines(result, as_json):
+        print(line)
     return 0

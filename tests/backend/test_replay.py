@@ -168,3 +168,139 @@ def test_the_cli(recorded, data_env):
         assert r.exit_code == code, (args, r.output)
         assert text in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)
     assert os.environ["LIGHTWELL_DATA_DIR"] == str(data_env)
+
+
+# ---------------------------------------------------------------- closed loop (from brackets)
+
+#: the bracketed run: its standard frames stuck 2 stops under (250 µs; the scene's mean luma
+#: 64 needs ~975 µs), each with a U (62.5 µs) and an O (4000 µs) frame 50 ms and 100 ms later;
+#: 40 instants at 2 Hz, a slow pan. Measured (pid-consensus, gamma 2.2 assumed as recorded):
+#: from the run's 250 µs (luma ~32) and from 20000 µs (luma ~216, ~40% clipped) both cameras
+#: are within 10% of the target by step 4-5, end at 63.9 (|error| 0.14 level), 0% clipped,
+#: and the final exposure exposed on the TRUE scene gives 63.5-64.5. Asserted: |error| < 3
+#: levels (20x margin), within 10% by step 15, clipped < 1%.
+CLOSED_TOLERANCE = 3.0
+BRACKET = (("S", 250.0), ("U", 62.5), ("O", 4000.0))
+
+
+def _true_scene(t_s: float, cam: int):
+    import math
+
+    import cv2
+    import numpy as np
+
+    from lightwell.controllers.crf import ResponseCurve
+
+    rng = np.random.default_rng(7)
+    base = cv2.GaussianBlur(rng.normal(size=(120, 200)), (0, 0), 6)
+    base = (base - base.mean()) / base.std()
+    x = int(t_s * 4) % 40  # ln E: 1 stop rms of texture, panning 4 px/s
+    return (base[:, x:x + 160] * 0.7 - math.log(2000.0)
+            + ResponseCurve.gamma().log_g[0][80] + 0.1 * cam)
+
+
+@pytest.fixture(scope="module")
+def bracketed(tmp_path_factory) -> tuple[object, Path, int, int]:
+    """(engine, data dir, id of a run recorded with brackets, id of one with standard frames
+    only), written as the recorder writes them: FrameRows in a real SQLite file, luma PNGs."""
+    import cv2
+
+    from lightwell.backend import storage
+    from lightwell.backend.replay_closed import expose
+    from lightwell.backend.storage.db import default_url, init_schema
+    from lightwell.backend.storage.models import Run
+    from lightwell.controllers.crf import ResponseCurve
+
+    data = tmp_path_factory.mktemp("brackets")
+    engine = storage.create_db(default_url(data))
+    init_schema(engine)
+    curve = ResponseCurve.gamma()
+    ids = []
+    for name, levels in (("brackets", BRACKET), ("standard only", BRACKET[:1])):
+        with Session(engine) as session:
+            run = Run(name=name, mode="bracketing", target_brightness=64.0, status="completed",
+                      rig_config={"cameras": [{"id": "cam0"}, {"id": "cam1"}]},
+                      controller_config={"mode": "bracketing", "target_brightness": 64.0,
+                                         "params": {"bracketing": {}}})
+            session.add(run)
+            session.commit()
+            assert run.id is not None
+            ids.append(run.id)
+        folder = frames_dir(data, run.id)
+        rows = []
+        for k in range(40):
+            for c, cam in enumerate(("cam0", "cam1")):
+                scene = _true_scene(k * 0.5, c)
+                for j, (level, e) in enumerate(levels):
+                    rel = f"{cam}/{k:05d}-{level}.png"
+                    (folder / cam).mkdir(parents=True, exist_ok=True)
+                    cv2.imwrite(str(folder / rel), expose(scene, e, curve))
+                    rows.append(FrameRow(
+                        run_id=run.id, t_s=k * 0.5 + c * 0.01 + j * 0.05, camera_id=cam,
+                        sequence=3 * k + j, exposure_us=e, gain_db=0.0, bracket_level=level,
+                        standard=level == "S", luma_path=rel))
+        with Session(engine) as session:
+            session.add_all(rows)
+            session.commit()
+    return engine, Path(data), ids[0], ids[1]
+
+
+def test_closed_loop_reaches_the_target_open_loop_cannot(bracketed):
+    import numpy as np
+
+    from lightwell.backend.replay import png_loader
+    from lightwell.backend.replay_closed import expose, replay_run_closed
+    from lightwell.controllers.crf import ResponseCurve
+    from lightwell.controllers.types import CameraSettings
+
+    engine, data, run_id, _ = bracketed
+    rec = load_recorded_run(engine, data, run_id)
+    assert len(rec.frames) == 80 and len(rec.brackets) == 160
+    bright = CameraSettings(20000.0, 0.0)
+    for start in (None, {"cam0": bright, "cam1": bright}):  # the run's dark start; overexposed
+        result = replay_run_closed(rec, "pid-consensus", start=start)
+        assert result.response.startswith("assumed gamma 2.2") and result.unbracketed == 0
+        summary = result.summary()
+        assert [c.camera_id for c in summary] == ["cam0", "cam1"]
+        for c in summary:
+            assert abs(c.first_brightness - 64.0) > 25.0, c  # a deliberately bad start
+            assert abs(c.final_error) < CLOSED_TOLERANCE and c.final_clipped < 0.01, c
+            assert c.first_within_tolerance is not None and c.first_within_tolerance <= 15, c
+            last = [s for s in result.steps if s.camera_id == c.camera_id][-1]
+            e = last.replay_exposure_us * 10 ** (last.replay_gain_db / 20)
+            truth = expose(_true_scene(last.t_s // 0.5 * 0.5, int(c.camera_id[-1])), e,
+                           ResponseCurve.gamma())
+            assert abs(float(truth.mean()) - 64.0) < CLOSED_TOLERANCE, (c, truth.mean())
+        if start is not None:
+            assert all(c.first_clipped > 0.2 for c in summary), summary
+    # open loop sees only the recorded frames: ~32, whatever it decides
+    load = png_loader(rec.folder)
+    seen = [float(np.mean(load(f.luma_path))) for f in rec.frames[-6:]]
+    assert all(abs(b - 64.0) > 25.0 for b in seen), seen
+    assert all(not hasattr(s, "brightness") for s in replay_run(rec, "pid-consensus").steps)
+
+
+def test_closed_loop_cli_and_a_run_without_brackets(bracketed, monkeypatch):
+    from lightwell.backend.replay_closed import replay_run_closed
+
+    engine, data, run_id, plain_id = bracketed
+    with pytest.raises(FieldError, match=r'PUT /api/v1/recording \{"brackets": true\}'):
+        replay_run_closed(load_recorded_run(engine, data, plain_id))
+    monkeypatch.setenv("LIGHTWELL_DATA_DIR", str(data))
+    runner = CliRunner()
+    r = runner.invoke(app, ["replay", str(run_id), "--closed-loop", "--mode", "pid-consensus",
+                            "--start-us", "20000", "--json"])
+    assert r.exit_code == 0, r.output
+    lines = [json.loads(line) for line in r.stdout.splitlines()]
+    summary = lines[-1]["summary"]
+    assert summary["closed_loop"] and summary["mode"] == "pid-consensus"
+    assert lines[0]["replay_exposure_us"] < 20000 and lines[0]["clipped"] > 0.2
+    for c in summary["cameras"]:
+        assert abs(c["final_error"]) < CLOSED_TOLERANCE, c
+    r = runner.invoke(app, ["replay", str(run_id), "--closed-loop", "--mode", "pid-consensus"])
+    assert r.exit_code == 0 and "CLOSED loop" in r.stdout and "gamma 2.2" in r.stdout, r.output
+    r = runner.invoke(app, ["replay", str(plain_id), "--closed-loop"])
+    assert r.exit_code == 2, r.output
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"error: run: run {plain_id} has no recorded brackets" in r.stderr, r.stderr
+    assert 'PUT /api/v1/recording {"brackets": true}' in r.stderr, r.stderr
