@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
-from sqlalchemy import Engine, delete, select
+from sqlalchemy import Engine, delete, func, select
 from sqlalchemy.exc import SQLAlchemyError
 
 from lightwell.backend.settings import Settings
@@ -114,14 +114,46 @@ def prune_frames(engine: Engine, data_dir: Path, before_s: float, robot_id: str)
     """Delete ``robot_id``'s frames of runs recorded before ``before_s`` (rig time): their
     files, their rows, and run folders left empty (another robot's frames are its own to
     prune, in its own data folder). Frames deleted."""
-    table: Any = FrameRow.__table__  # type: ignore[attr-defined]
+    t = _frames().c
+    return _delete_frames(engine, data_dir, t.robot_id == robot_id, t.t_s < before_s)
+
+
+def prune_to_total(engine: Engine, data_dir: Path, total_bytes: int, robot_id: str,
+                   keep_run_id: int | None = None) -> int:
+    """Delete the frames of ``robot_id``'s oldest runs (never ``keep_run_id``'s, the running
+    one) until all its runs' frames take at most ``total_bytes``. Frames deleted."""
+    t = _frames().c
+    query = (select(t.run_id, func.sum(t.size_bytes), func.min(t.t_s))
+             .where(t.run_id.is_not(None), t.robot_id == robot_id)
+             .group_by(t.run_id).order_by(func.min(t.t_s)))
+    with engine.connect() as conn:
+        runs = [(int(run_id), int(size or 0)) for run_id, size, _ in conn.execute(query)]
+    total = sum(size for _, size in runs)
+    deleted = 0
+    for run_id, size in runs:
+        if total <= total_bytes:
+            break
+        if run_id == keep_run_id:
+            continue
+        deleted += _delete_frames(engine, data_dir, t.robot_id == robot_id, t.run_id == run_id)
+        total -= size
+    return deleted
+
+
+def _frames() -> Any:
+    return FrameRow.__table__  # type: ignore[attr-defined]
+
+
+def _delete_frames(engine: Engine, data_dir: Path, *where: Any) -> int:
+    """Delete the frames (files, then rows) ``where`` selects, in chunks; run folders left
+    empty go too."""
+    table = _frames()
     t = table.c
     deleted = 0
     runs: set[int] = set()
     while True:
         query = (select(t.id, t.run_id, t.luma_path, t.thumbnail_path, t.raw_path)
-                 .where(t.run_id.is_not(None), t.robot_id == robot_id, t.t_s < before_s)
-                 .limit(CHUNK_ROWS))
+                 .where(t.run_id.is_not(None), *where).limit(CHUNK_ROWS))
         with engine.connect() as conn:
             rows = conn.execute(query).all()
         if not rows:
@@ -151,27 +183,28 @@ def _remove_empty(folder: Path) -> None:
 
 
 class FramePruner:
-    """:func:`prune_frames` every ``every_s`` on a daemon thread, with ``run_days`` (None:
-    frames are kept, nothing runs)."""
+    """Every ``every_s`` on a daemon thread: :func:`prune_frames` with ``run_days`` (None: no
+    age limit), then :func:`prune_to_total` with ``total_bytes``, keeping the running run's
+    (``running_run``: its id, or None)."""
 
     def __init__(self, engine: Engine, data_dir: Path, run_days: float | None, robot_id: str,
+                 total_bytes: int, running_run: Callable[[], int | None] = lambda: None,
                  every_s: float = 60.0) -> None:
         self.engine, self.data_dir, self.run_days, self.every_s = (engine, data_dir, run_days,
                                                                   every_s)
-        self.robot_id = robot_id
+        self.robot_id, self.total_bytes, self.running_run = robot_id, total_bytes, running_run
         self.deleted = 0
         self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        if run_days is not None:
-            self._thread = threading.Thread(target=self._run, name="frame-retention",
-                                            daemon=True)
-            self._thread.start()
+        self._thread = threading.Thread(target=self._run, name="frame-retention", daemon=True)
+        self._thread.start()
 
     def prune_now(self, now_s: float) -> int:
-        if self.run_days is None:
-            return 0
-        n = prune_frames(self.engine, self.data_dir, now_s - self.run_days * 86400.0,
-                         self.robot_id)
+        n = 0
+        if self.run_days is not None:
+            n += prune_frames(self.engine, self.data_dir, now_s - self.run_days * 86400.0,
+                              self.robot_id)
+        n += prune_to_total(self.engine, self.data_dir, self.total_bytes, self.robot_id,
+                            self.running_run())
         self.deleted += n
         return n
 
@@ -184,5 +217,4 @@ class FramePruner:
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=10.0)
+        self._thread.join(timeout=10.0)

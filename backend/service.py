@@ -133,8 +133,10 @@ class Service:
         self.supervisor = Supervisor(rig, self.state, self.hub.publish,
                                      heartbeat_timeout_s=settings.heartbeat_timeout_s)
         self.recording = Recording(self.supervisor.send, settings)  # frames of runs (recording.py)
-        self.frame_pruner = FramePruner(self.engine, settings.data_dir,
-                                        settings.retention_run_days, self.robot_id)
+        self.frame_pruner = FramePruner(
+            self.engine, settings.data_dir, settings.retention_run_days, self.robot_id,
+            total_bytes=int(settings.recording_total_mb * 2**20),
+            running_run=lambda: self.recorder.run_id)
         self.on_close(self.frame_pruner.stop)
         for cam in rig.camera_ids:
             active = storage.active_calibration(self.engine, cam, "vignette", self.robot_id)

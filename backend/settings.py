@@ -84,6 +84,9 @@ class Settings(BaseSettings):
     recording_budget_mb: float = Field(
         2048.0, gt=0, description="most a run's recorded frames may take on disk (MB); past it "
         "recording of that run stops with a warning event")
+    recording_total_mb: float = Field(
+        20480.0, gt=0, description="most all runs' recorded frames may take together (MB); past "
+        "it the oldest runs' frames are deleted (the running run's never)")
     recording_rate_hz: float = Field(
         2.0, gt=0, le=60, description="frames recorded per camera per second while a run runs")
     recording: bool = Field(True, description="record frames of runs (PUT /api/v1/recording)")

@@ -15,7 +15,7 @@ from lightwell.backend import storage
 from lightwell.backend.export_mcap import McapExport, write_mcap
 from lightwell.backend.loop.frame_tap import FrameTap, folder_bytes
 from lightwell.backend.recorder import Recorder
-from lightwell.backend.recording import frames_dir, prune_frames
+from lightwell.backend.recording import frames_dir, prune_frames, prune_to_total
 from lightwell.backend.robot_id import HOST_ROBOT_ID
 from lightwell.backend.storage.models import FrameRow
 from lightwell.backend.telemetry import Event, FrameRecorded
@@ -239,3 +239,24 @@ def test_retention_deletes_old_frames_with_their_files(db, tmp_path):
     assert len(list(folder.rglob("*.*"))) == 4  # luma + thumbnail of the 2 frames left
     assert prune_frames(db[0], tmp_path, before_s=1e12, robot_id=HOST_ROBOT_ID) == 2
     assert not folder.exists()
+
+
+def test_all_runs_frames_stay_within_the_total_budget(db, tmp_path):
+    """Past the total budget the oldest runs' frames go (files and rows), never the running
+    run's; what fits stays."""
+    runs = [_recorded_run(db, tmp_path) for _ in range(3)]
+    with Session(db[0]) as session:
+        sizes = {r: sum(f.size_bytes for f in session.exec(
+            select(FrameRow).where(FrameRow.run_id == r))) for r in runs}
+    assert all(sizes.values())
+    total = sum(sizes.values())
+    assert prune_to_total(db[0], tmp_path, total, HOST_ROBOT_ID) == 0  # fits: nothing goes
+    # one run's worth too little: the oldest run goes, unless it is the running one
+    budget = total - 1
+    assert prune_to_total(db[0], tmp_path, budget, HOST_ROBOT_ID, keep_run_id=runs[0]) == 6
+    with Session(db[0]) as session:
+        left = {f.run_id for f in session.exec(select(FrameRow))}
+    assert left == {runs[0], runs[2]}
+    assert frames_dir(tmp_path, runs[0]).exists() and not frames_dir(tmp_path, runs[1]).exists()
+    assert prune_to_total(db[0], tmp_path, 1, "another-robot") == 0  # another robot's budget
+    assert prune_to_total(db[0], tmp_path, 1, HOST_ROBOT_ID) == 12  # nothing running: all go
