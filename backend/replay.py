@@ -237,6 +237,15 @@ def stops(a: CameraSettings, b: CameraSettings) -> float:
     return abs(math.log2(a.exposure_value_us / b.exposure_value_us))
 
 
+def advance(controller: Controller, observations: list[Observation],
+            held: dict[str, CameraSettings], duty: float | None) -> float | None:
+    """One controller step on one instant's observations: the settings it decides replace
+    ``held``'s; the duty in force afterwards."""
+    decision = controller.step(observations, max(o.time_s for o in observations))
+    held.update(decision.settings)
+    return decision.duty if decision.duty is not None else duty
+
+
 def replay_frames(controller: Controller, cycles: Sequence[Sequence[RecordedFrame]],
                   load: ImageLoader) -> tuple[list[Step], int]:
     """Step ``controller`` through ``cycles`` (open loop); (the compared steps, frames skipped
@@ -269,11 +278,7 @@ def replay_frames(controller: Controller, cycles: Sequence[Sequence[RecordedFram
                                             f.sequence, f.duty))
         if not observations:
             continue
-        now_s = max(o.time_s for o in observations)
-        decision = controller.step(observations, now_s)
-        held.update(decision.settings)
-        if decision.duty is not None:
-            duty = decision.duty
+        duty = advance(controller, observations, held, duty)
         for obs in observations:
             nxt = following.get((obs.camera_id, i))
             if nxt is None:

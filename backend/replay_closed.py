@@ -40,6 +40,7 @@ from lightwell.backend.replay import (
     RecordedFrame,
     RecordedRun,
     Step,
+    advance,
     group_cycles,
     make_controller,
     png_loader,
@@ -221,11 +222,7 @@ def replay_closed(controller: Controller, recorded: RecordedRun, curve: Response
             observations.append(Observation(f.camera_id, image, mine, f.t_s, f.sequence, f.duty))
         if not observations:
             continue
-        now_s = max(o.time_s for o in observations)
-        decision = controller.step(observations, now_s)
-        held.update(decision.settings)
-        if decision.duty is not None:
-            duty = decision.duty
+        duty = advance(controller, observations, held, duty)
         for obs in observations:
             b, clipped, n = seen[obs.camera_id]
             nxt = following.get((obs.camera_id, i))
