@@ -14,7 +14,6 @@ import numpy as np
 from lightwell.backend.bench.bench_loop import _state
 from lightwell.backend.bench.registry import BenchResult, benchmark, worker_priority
 from lightwell.backend.loop.engine import ControlLoop
-from lightwell.backend.loop.frame_tap import tap_of
 from lightwell.backend.telemetry import FrameRecorded
 from lightwell.backend.worker.commands import SetRecording
 from lightwell.controllers.exposure import ExposureLimits
@@ -41,7 +40,7 @@ def loop_overhead_recording() -> BenchResult:
     on: list[float] = []
     with tempfile.TemporaryDirectory(prefix="lightwell-bench-") as folder, \
             worker_priority() as priority:
-        tap = tap_of(loop)
+        tap = loop.record_frames(SetRecording(None))  # not recording yet
         for _ in range(WARMUP):
             loop.cycle()
         started = rig.clock.now_s()

@@ -34,6 +34,7 @@ from lightwell.backend.control_state import ControlState
 from lightwell.backend.loop.clock import Clock, WallClock
 from lightwell.backend.loop.duty_history import LightStatusHistory
 from lightwell.backend.loop.flicker_watch import FlickerWatch
+from lightwell.backend.loop.frame_tap import FrameTap
 from lightwell.backend.loop.grab import Grabber
 from lightwell.backend.loop.light_guard import LightGuard
 from lightwell.backend.loop.motion_watch import MotionWatch
@@ -41,6 +42,7 @@ from lightwell.backend.loop.observe import Observer
 from lightwell.backend.loop.publish import Publisher, Sink
 from lightwell.backend.loop.shed import FramePeriod, Shedder
 from lightwell.backend.telemetry import CalibrationResult, CameraSample, Event, LoopStatus
+from lightwell.backend.worker.commands import SetRecording
 from lightwell.controllers import registry
 from lightwell.controllers.base import ControlConfig, Controller
 from lightwell.controllers.exposure import ExposureLimits
@@ -113,7 +115,7 @@ class ControlLoop:
         self.grabber = Grabber(self.cameras, clock, grab_timeout_s, self.event,
                                lambda: self.progress(), lambda: self.heartbeat())
         self.light_guard = LightGuard(light, self.event) if light is not None else None
-        self.frame_tap: Any = None  # frames of runs to disk (frame_tap.py), on SetRecording
+        self.frame_tap: FrameTap | None = None  # frames of runs to disk, made on first use
         start = CameraSettings(min(1000.0, limits.exposure_max_us), limits.gain_min_db)
         self.settings: dict[str, CameraSettings] = {
             c: (initial_settings or {}).get(c, start) for c in self.cameras
@@ -299,6 +301,14 @@ class ControlLoop:
         seeks = self.controller.seeks_target
         return {cam_id: not seeks or abs(s.brightness - target) <= 0.1 * target
                 for cam_id, s in record.samples.items()}
+
+    def record_frames(self, command: SetRecording) -> FrameTap:
+        """Record (or stop recording) a run's frames as ``command`` says; the tap and its
+        writer thread are made on first use."""
+        if self.frame_tap is None:
+            self.frame_tap = FrameTap(self.sink, self.event)
+        self.frame_tap.apply(command)
+        return self.frame_tap
 
     def release_camera(self, camera_id: str) -> None:
         """Take a camera out of the loop's grabbing for a capture that grabs it itself (control

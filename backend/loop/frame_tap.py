@@ -30,7 +30,6 @@ import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
@@ -244,11 +243,3 @@ def _png(image: np.ndarray, compression: int) -> bytes:
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
-
-
-def tap_of(loop: Any) -> FrameTap:
-    """The loop's frame tap, made on first use (the worker's SetRecording)."""
-    tap = getattr(loop, "frame_tap", None)
-    if tap is None:
-        tap = loop.frame_tap = FrameTap(loop.sink, loop.event)
-    return tap

@@ -68,9 +68,7 @@ def handle(command: WorkerCommand, loop: ControlLoop, hardware: RigHardware, out
 
                 run_in_loop(loop, command)
             case SetRecording():  # frames of a run to disk, on the tap's writer thread
-                from lightwell.backend.loop.frame_tap import tap_of
-
-                tap_of(loop).apply(command)
+                loop.record_frames(command)
             case UseVignetteModel(camera_id=camera_id, model=model):
                 if camera_id not in hardware.cameras:
                     raise ValueError(f"camera_id: unknown camera {camera_id!r}")
