@@ -8,55 +8,20 @@ prerequisites fail the tests instead of skipping them.
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from lightwell.hardware.base import MissingDependency
+from tests.hardware.aravis_namespace import run_scenario
 
-REPO = Path(__file__).resolve().parents[2]
 SCENARIO = Path(__file__).with_name("aravis_scenario.py")
-
-
-def _missing_prerequisite() -> str | None:
-    if os.geteuid() != 0:
-        return "needs root (unshare -n, ip addr add)"
-    for tool in ("unshare", "ip"):
-        if shutil.which(tool) is None:
-            return f"needs the '{tool}' command"
-    try:
-        from lightwell.hardware.aravis.gi_loader import load_aravis
-
-        load_aravis()
-    except MissingDependency as exc:
-        return str(exc)
-    return None
 
 
 @pytest.fixture(scope="module")
 def scenario() -> dict[str, Any]:
-    missing = _missing_prerequisite()
-    if missing:
-        if os.environ.get("CI"):
-            pytest.fail(f"Aravis fake-camera tests must run in CI: {missing}")
-        pytest.skip(missing)
-    proc = subprocess.run(
-        ["unshare", "-n", sys.executable, str(SCENARIO)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=150,
-        check=False,
-    )
-    assert proc.returncode == 0, f"scenario failed:\n{proc.stderr[-6000:]}"
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_scenario(SCENARIO, timeout_s=150, what="Aravis fake-camera tests")
 
 
 def test_fake_cameras_have_the_3208x2200_sensor(scenario: dict[str, Any]) -> None:

@@ -5,33 +5,20 @@ set) missing prerequisites fail the tests instead of skipping them, as in test_a
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from tests.hardware.test_aravis_camera import _missing_prerequisite
+from tests.hardware.aravis_namespace import run_scenario
 
-REPO = Path(__file__).resolve().parents[2]
 SCENARIO = Path(__file__).with_name("aravis_scene_scenario.py")
 
 
 @pytest.fixture(scope="module")
 def scenario() -> dict[str, Any]:
-    missing = _missing_prerequisite()
-    if missing:
-        if os.environ.get("CI"):
-            pytest.fail(f"Aravis fake-camera tests must run in CI: {missing}")
-        pytest.skip(missing)
-    proc = subprocess.run(["unshare", "-n", sys.executable, str(SCENARIO)], cwd=REPO,
-                          capture_output=True, text=True, timeout=280, check=False)
-    assert proc.returncode == 0, f"scenario failed:\n{proc.stderr[-6000:]}"
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_scenario(SCENARIO, timeout_s=280, what="Aravis fake-camera tests")
 
 
 def test_the_capture_writes_a_full_sensor_map_with_the_rigs_geometry(scenario) -> None:
